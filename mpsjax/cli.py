@@ -29,8 +29,10 @@ def _solver_options(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--output-every", type=float, default=None, help="frame interval, s (default: the scene's)")
     g.add_argument("--dt", type=float, default=None, help="maximum time step, s (default: the scene's)")
     g.add_argument("--fixed-dt", action="store_true", help="do not adapt dt to the CFL condition")
+    g.add_argument("--budget", action="store_true",
+                   help="record the energy budget per mechanism (HDF5 group budget/)")
     for f in dataclasses.fields(Config):
-        if f.name in ("schemes", "dt", "adaptive_dt", "t_end", "output_every", "dt_min"):
+        if f.name in ("schemes", "dt", "adaptive_dt", "t_end", "output_every", "dt_min", "budget"):
             continue
         g.add_argument("--" + f.name.replace("_", "-"), type=type(getattr(c, f.name)), default=None,
                        help=f"(default {getattr(c, f.name)})")
@@ -62,9 +64,10 @@ def build_config(args, scene):
             values[key] = getattr(args, key)
     for f in dataclasses.fields(Config):
         v = getattr(args, f.name, None)
-        if f.name not in ("schemes", "dt", "t_end", "output_every") and v is not None:
+        if f.name not in ("schemes", "dt", "t_end", "output_every", "budget") and v is not None:
             values[f.name] = v
     values["adaptive_dt"] = not args.fixed_dt
+    values["budget"] = args.budget
     config = Config(schemes=schemes, **values)
     pvals = {f.name: getattr(args, f.name) for f in dataclasses.fields(Params) if getattr(args, f.name) is not None}
     return config, Params(**pvals)

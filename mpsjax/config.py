@@ -215,6 +215,8 @@ class Config:
         dtype: ``"float64"`` or ``"float32"`` for the particle arrays.
         t_end: end time (s).
         output_every: interval of frames and of the HDF5 flushes (s).
+        budget: account, every step, for the mechanical energy each mechanism adds or
+            removes (:meth:`mpsjax.step.Model.budget_names`; HDF5 group ``budget/``).
     """
 
     schemes: Schemes = Schemes()
@@ -238,6 +240,7 @@ class Config:
     dtype: str = "float64"
     t_end: float = 1.0
     output_every: float = 0.05
+    budget: bool = False
 
     def __post_init__(self):
         _check(math.isfinite(self.dt) and self.dt > 0, "dt", f"must be > 0, got {self.dt}")

@@ -12,6 +12,11 @@ Layout (stable; see README "HDF5 layout"):
 * ``solver/time``, ``solver/dt``, ``solver/cg_iterations``, ``solver/cg_residual``,
   ``solver/rebuilds`` (1 where the neighbour list was rebuilt), ``solver/courant``,
   ``solver/surface_particles`` (S,); attributes ``reallocations``, ``capacity``.
+* ``budget/`` (only with ``Config.budget``): ``budget/time (S,)`` and one dataset per
+  mechanism (``gravity``, ``viscosity``, ``collision``, ``pressure``, ``clamp``,
+  ``ds`` as switched on; see :meth:`mpsjax.step.Model._budget`): the mechanical energy
+  it has added since ``t = 0`` (J/m, cumulative); attributes ``initial_kinetic`` and
+  ``initial_potential`` (J/m) and ``mechanisms`` (JSON list, the order) so that ``sum(budget) = E(t) - E(0)`` can be checked.
 
 Every chunk is appended and flushed, so a crash loses at most the chunk in flight.
 """
@@ -49,9 +54,11 @@ def _series(group: h5py.Group, name: str, dtype, **attrs) -> h5py.Dataset:
 class RunWriter:
     """Streams one run into an HDF5 file (new, or appended to on resume)."""
 
-    def __init__(self, path: str, scene, config, params, resume: bool = False):
+    def __init__(self, path: str, scene, config, params, resume: bool = False,
+                 budget_names: tuple[str, ...] = ()):
         self.path = path
         self.file = h5py.File(path, "a" if resume else "w")
+        self.budget_names = tuple(budget_names)
         f = self.file
         f.attrs["config"] = config.to_json()
         f.attrs["params"] = json.dumps(params.to_dict())
@@ -85,11 +92,20 @@ class RunWriter:
             _series(probes, gauge.name, "f8", x=gauge.x)
         for probe in scene.pressure_probes:
             _series(probes, probe.name, "f8", x=probe.x, y=probe.y)
+        if self.budget_names:
+            budget = f.create_group("budget")
+            fluid = scene.kind == 0
+            m = scene.particle_mass
+            budget.attrs["initial_kinetic"] = 0.5 * m * float(np.sum(scene.velocity[fluid] ** 2))
+            budget.attrs["initial_potential"] = m * scene.g * float(np.sum(scene.position[fluid, 1]))
+            budget.attrs["mechanisms"] = json.dumps(self.budget_names)
+            for name in ("time",) + self.budget_names:
+                _series(budget, name, "f8")
         self.file.flush()
 
     def truncate_after(self, time: float) -> None:
         """Drop step records later than ``time`` (a partial chunk before a crash)."""
-        for group in ("energy", "solver", "probes"):
+        for group in ("energy", "solver", "probes") + (("budget",) if "budget" in self.file else ()):
             g = self.file[group]
             keep = int(np.searchsorted(g["time"][:], time, side="right"))
             for ds in g.values():
@@ -118,6 +134,12 @@ class RunWriter:
             _append(f[f"probes/{name}"], records["gauges"][:, i])
         for i, name in enumerate(probe_names):
             _append(f[f"probes/{name}"], records["probes"][:, i])
+        if self.budget_names:
+            _append(f["budget/time"], records["time"])
+            for i, name in enumerate(self.budget_names):
+                ds = f[f"budget/{name}"]
+                start = ds[-1] if ds.shape[0] else 0.0
+                _append(ds, start + np.cumsum(records["budget"][:, i]))
 
     def set_attrs(self, group: str = "/", **attrs: Any) -> None:
         for k, v in attrs.items():
@@ -146,6 +168,9 @@ def read(path: str) -> dict[str, Any]:
                 out[name] = obj[()]
 
         f.visititems(visit)
+        if "budget" in f:
+            out["budget_attrs"] = {k: json.loads(v) if k == "mechanisms" else float(v)
+                                   for k, v in f["budget"].attrs.items()}
     return out
 
 

@@ -16,7 +16,8 @@ def plot(path: str, out: str) -> str:
     data = io.read(path)
     scene = str(data["attrs"]["scene"])
     kind = data["frames/kind"]
-    fig, axes = plt.subplots(1, 3, figsize=(16, 5))
+    has_budget = "budget/time" in data
+    fig, axes = plt.subplots(1, 4 if has_budget else 3, figsize=(21 if has_budget else 16, 5))
     ax = axes[0]
     P, p = data["frames/position"][-1], data["frames/pressure"][-1]
     show = kind != DUMMY
@@ -66,7 +67,29 @@ def plot(path: str, out: str) -> str:
         ax.plot(data["solver/time"], data["solver/cg_iterations"], label="CG iterations")
         ax.set_xlabel("t (s)")
     ax.legend()
+    if has_budget:
+        stacked_budget(axes[3], data)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
+
+
+def stacked_budget(ax, data) -> None:
+    """Cumulative energy added by each mechanism, gains stacked up and losses down, with
+    the measured change of ``E_k + E_p`` (which their sum must equal)."""
+    t, series, measured = report.budget_series(data)
+    up = np.zeros_like(t)
+    down = np.zeros_like(t)
+    colours = plt.get_cmap("tab10")
+    for i, (name, v) in enumerate(series.items()):
+        pos, neg = np.maximum(v, 0.0), np.minimum(v, 0.0)
+        ax.fill_between(t, up, up + pos, color=colours(i), alpha=0.7, lw=0, label=name)
+        ax.fill_between(t, down, down + neg, color=colours(i), alpha=0.7, lw=0)
+        up, down = up + pos, down + neg
+    ax.plot(t, measured, "k-", lw=1.2, label="measured E - E(0)")
+    ax.axhline(0.0, color="k", lw=0.5)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("energy added (J/m)")
+    ax.set_title("energy budget by mechanism")
+    ax.legend(fontsize=8)

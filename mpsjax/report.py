@@ -135,21 +135,54 @@ def dam_break(data: dict[str, Any]) -> dict[str, Any]:
 REPORTS = {"hydrostatic": hydrostatic, "dam-break": dam_break}
 
 
+def budget_series(data: dict[str, Any]) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
+    """``(time, {mechanism: cumulative energy added (J/m)}, measured E(t) - E(0))``."""
+    group = data["budget/time"]
+    attrs = data["budget_attrs"]
+    names = attrs["mechanisms"]
+    e0 = attrs["initial_kinetic"] + attrs["initial_potential"]
+    measured = np.interp(group, data["energy/time"], data["energy/kinetic"] + data["energy/potential"]) - e0
+    return group, {n: data[f"budget/{n}"] for n in names}, measured
+
+
+def budget(data: dict[str, Any]) -> dict[str, Any]:
+    """The energy budget at the end of the run: energy added by each mechanism (J/m),
+    the measured change of ``E_k + E_p`` and the closure error (their difference)."""
+    t, series, measured = budget_series(data)
+    if not len(t):
+        return {}
+    end = {name: float(v[-1]) for name, v in series.items()}
+    total = sum(end.values())
+    return {"time": float(t[-1]), "mechanisms": end, "sum": total, "measured": float(measured[-1]),
+            "closure_error": total - float(measured[-1])}
+
+
 def report(path: str) -> dict[str, Any]:
     data = io.read(path)
     scene = str(data["attrs"]["scene"])
-    return REPORTS.get(scene, _common)(data)
+    metrics = REPORTS.get(scene, _common)(data)
+    if "budget/time" in data:
+        metrics["budget"] = budget(data)
+    return metrics
 
 
 def summary_lines(metrics: dict[str, Any]) -> list[str]:
-    """A one-screen summary (lists are left to ``--json``)."""
+    """A one-screen summary (lists are left to ``--json``), then the energy budget table."""
     lines = []
     for k, v in metrics.items():
-        if isinstance(v, list):
+        if isinstance(v, (list, dict)):
             continue
         if isinstance(v, float):
             v = f"{v:.4g}"
         lines.append(f"  {k:38s} {v}")
+    b = metrics.get("budget")
+    if b:
+        lines.append(f"  energy budget to t = {b['time']:.4g} s (J/m added; + gains, - losses)")
+        for name, value in b["mechanisms"].items():
+            lines.append(f"    {name:36s} {value:+.6g}")
+        lines.append(f"    {'sum of mechanisms':36s} {b['sum']:+.6g}")
+        lines.append(f"    {'measured change of E_k + E_p':36s} {b['measured']:+.6g}")
+        lines.append(f"    {'closure error':36s} {b['closure_error']:+.3g}")
     return lines
 
 

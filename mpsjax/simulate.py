@@ -65,11 +65,20 @@ class Run:
     stats: dict[str, Any]
     state: State
     path: str | None = None
+    budget_names: tuple[str, ...] = ()
 
     def probe(self, name: str) -> np.ndarray:
         if name in self.gauge_names:
             return self.steps["gauges"][:, self.gauge_names.index(name)]
         return self.steps["probes"][:, self.probe_names.index(name)]
+
+    def budget(self) -> dict[str, np.ndarray]:
+        """Energy added by each mechanism since the start of this call (J/m, cumulative
+        per step; requires ``Config.budget``)."""
+        if not self.budget_names:
+            raise ValueError("this run has no energy budget: run it with Config(budget=True)")
+        totals = np.cumsum(self.steps["budget"], axis=0)
+        return {name: totals[:, i] for i, name in enumerate(self.budget_names)}
 
 
 def validate(scene: Scene, config: Config) -> None:
@@ -162,6 +171,7 @@ def simulate(
     validate(scene, config)
     model = Model.build(scene, config)
     state = model.initial_state(scene)
+    budget_names = model.budget_names if config.budget else ()
     writer = None
     path = resume or out
     if resume is not None:
@@ -171,10 +181,10 @@ def simulate(
             state, position=jnp.asarray(frame["position"], dt), velocity=jnp.asarray(frame["velocity"], dt),
             pressure=jnp.asarray(frame["pressure"], dt), time=jnp.asarray(frame["time"], state.time.dtype),
             step=jnp.asarray(frame["step"], jnp.int32))
-        writer = io.RunWriter(resume, scene, config, params, resume=True)
+        writer = io.RunWriter(resume, scene, config, params, resume=True, budget_names=budget_names)
         writer.truncate_after(frame["time"])
     elif out is not None:
-        writer = io.RunWriter(out, scene, config, params)
+        writer = io.RunWriter(out, scene, config, params, budget_names=budget_names)
         writer.write_frame(0.0, 0, scene.position, scene.velocity, np.zeros(scene.n))
         writer.flush()
 
@@ -278,4 +288,5 @@ def simulate(
     stats["particle_steps_per_second"] = scene.n * n_steps / max(stats["run_time_s"], 1e-12)
     frames_np = {k: np.asarray(v) for k, v in frames.items()}
     return Run(scene=scene, config=config, params=params, frames=frames_np, steps=merged,
-               gauge_names=gauge_names, probe_names=probe_names, stats=stats, state=state, path=path)
+               gauge_names=gauge_names, probe_names=probe_names, stats=stats, state=state, path=path,
+               budget_names=budget_names)

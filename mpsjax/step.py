@@ -62,6 +62,7 @@ class StepInfo(eqx.Module):
     out_of_domain: Bool[Array, ""]
     gauges: Float[Array, " g"]
     probes: Float[Array, " q"]
+    budget: Float[Array, " m"]  # energy added per mechanism (Model.budget_names), or empty
 
 
 @dataclasses.dataclass(frozen=True)
@@ -252,12 +253,16 @@ class Model:
         # 2. predictor
         w_visc = self._weights(pr, re_lap, mask=non_dummy_j)
         acceleration = params.viscosity * operators.laplacian(pr, velocity, w_visc, self.ref_lap.n0, self.ref_lap.lam)
-        velocity_star = jnp.where(fluid2, velocity + dt * (acceleration + gravity), velocity)
+        increments = {  # velocity increment of each mechanism (fluid only), for the budget
+            "gravity": jnp.where(fluid2, dt * gravity, 0.0),
+            "viscosity": jnp.where(fluid2, dt * acceleration, 0.0),
+        }
+        velocity_star = velocity + increments["gravity"] + increments["viscosity"]
         position_star = jnp.where(fluid2, state.position + dt * velocity_star, state.position)
 
         if s.collision:
             pr_col = operators.pairs(position_star, nbrs.idx)
-            dv = self._collision(pr_col, velocity_star, kind)
+            dv = increments["collision"] = self._collision(pr_col, velocity_star, kind)
             velocity_star = velocity_star + dv
             position_star = position_star + dt * dv
 
@@ -284,27 +289,67 @@ class Model:
         rhs = jnp.where(unknown, -source, 0.0)
         p, solve_info = pressure.solve(operator, rhs, state.pressure, c.cg_tol, c.cg_maxiter)
         p = jnp.where(unknown, p, 0.0)
-        if s.clamp_negative:
-            p = jnp.maximum(p, 0.0)
 
-        # 5. corrector
-        grad = self._pressure_gradient(ps, p, kind, surface)
-        correction = jnp.where(fluid2, -(dt / rho) * grad, 0.0)
-        velocity_new = velocity_star + correction
-        position_new = position_star + dt * correction
+        # 5. corrector (with the clamped pressure; the budget splits off the clamp's part)
+        def correction(p):
+            return jnp.where(fluid2, -(dt / rho) * self._pressure_gradient(ps, p, kind, surface), 0.0)
+
+        if s.clamp_negative:
+            p_solved, p = p, jnp.maximum(p, 0.0)
+        du = correction(p)
+        if s.clamp_negative and c.budget:
+            increments["pressure"] = correction(p_solved)
+            increments["clamp"] = du - increments["pressure"]
+        else:
+            increments["pressure"] = du
+        velocity_new = velocity_star + du
+        position_new = position_star + dt * du
 
         # 6. DS
         if s.ds:
-            dv = self._dynamic_stabilisation(ps, position_new, kind, params, dt)
+            dv = increments["ds"] = self._dynamic_stabilisation(ps, position_new, kind, params, dt)
             velocity_new = velocity_new + dv
             position_new = position_new + dt * dv
 
         new_state = State(position=position_new, velocity=velocity_new, pressure=p, kind=kind,
                           time=time_next, step=state.step + 1)
-        info = self._info(new_state, dt, solve_info, surface, start_nbrs, nbrs)
+        budget = self._budget(state, new_state, increments) if c.budget else None
+        info = self._info(new_state, dt, solve_info, surface, start_nbrs, nbrs, budget)
         return new_state, nbrs, info
 
-    def _info(self, st: State, dt, solve_info, surface, start_nbrs, nbrs) -> StepInfo:
+    @property
+    def budget_names(self) -> tuple[str, ...]:
+        """The mechanisms of the energy budget, in the order of :attr:`StepInfo.budget`."""
+        s = self.config.schemes
+        return (("gravity", "viscosity") + (("collision",) if s.collision else ()) + ("pressure",)
+                + (("clamp",) if s.clamp_negative else ()) + (("ds",) if s.ds else ()))
+
+    def _budget(self, old: State, new: State, increments: dict) -> Float[Array, " m"]:
+        """Mechanical energy each mechanism adds in this step (J/m), summing exactly to
+        ``Delta(E_k + E_p)``.
+
+        The velocity update is a sum of increments ``du = sum_m du_m`` (gravity,
+        viscosity, collision, pressure, clamp, DS). Mechanism ``m`` does the work
+        ``W_m = m_p sum_i u_bar_i . du_m,i`` with ``u_bar = (u^k + u^{k+1})/2``, so that
+        ``sum_m W_m = Delta E_k`` exactly, whatever the order of the updates. (Charging
+        each increment at the velocity it was applied to instead splits one step into
+        large opposite transfers: in water at rest, gravity adds and the pressure
+        removes ``m_p g^2 dt^2 / 2`` per particle per step.) Every position update of
+        the step is the velocity update times ``dt`` (``r^{k+1} = r^k + dt u^{k+1}``),
+        so ``Delta E_p = m_p g dt sum_i v_i^{k+1}`` and gravity is charged
+        ``W_g + Delta E_p = (m_p g dt / 2) sum_i (v_i^{k+1} - v_i^k)``: the energy error
+        of the symplectic-Euler exchange with the potential energy, which telescopes to
+        ``g dt/2`` times the change of vertical momentum (bounded).
+        """
+        fluid = (new.kind == FLUID)[:, None]
+        u_bar = jnp.where(fluid, 0.5 * (old.velocity + new.velocity), 0.0)
+        work = {name: self.mass * jnp.sum(u_bar * du) for name, du in increments.items()}
+        potential_change = (diagnostics.potential_energy(new.position, new.kind == FLUID, self.mass, self.g)
+                            - diagnostics.potential_energy(old.position, old.kind == FLUID, self.mass, self.g))
+        work["gravity"] = work["gravity"] + potential_change
+        return jnp.stack([work[name] for name in self.budget_names])
+
+    def _info(self, st: State, dt, solve_info, surface, start_nbrs, nbrs, budget=None) -> StepInfo:
         fluid = st.kind == FLUID
         speed = jnp.sqrt(jnp.max(jnp.where(fluid, jnp.sum(st.velocity**2, axis=1), 0.0)))
         finite = jnp.all(jnp.isfinite(st.position)) & jnp.all(jnp.isfinite(st.velocity)) & jnp.all(jnp.isfinite(st.pressure))
@@ -333,6 +378,7 @@ class Model:
             nonfinite=~finite, out_of_domain=outside,
             gauges=jnp.stack(gauges) if gauges else jnp.zeros((0,), st.position.dtype),
             probes=jnp.stack(probes) if probes else jnp.zeros((0,), st.position.dtype),
+            budget=budget if budget is not None else jnp.zeros((0,), st.position.dtype),
         )
 
     # ------------------------------------------------------------------ time step

@@ -12,13 +12,15 @@ def mpsjax(*args):
 
 def test_run_report_and_plot(tmp_path):
     out = str(tmp_path / "h.h5")
-    r = mpsjax("run", *ARGS, "--out", out)
+    r = mpsjax("run", *ARGS, "--out", out, "--budget")
     assert r.returncode == 0, r.stderr
     assert "particle-steps/s" in r.stdout
+    assert "closure error" in r.stdout  # --budget: the report ends with the budget table
     rep = mpsjax("report", out, "--json")
     assert rep.returncode == 0, rep.stderr
     metrics = json.loads(rep.stdout)
     assert metrics["scene"] == "hydrostatic" and metrics["steps"] > 0
+    assert abs(metrics["budget"]["closure_error"]) < 1e-9  # round-off (see test_budget)
     png = str(tmp_path / "h.png")
     assert mpsjax("plot", out, "--out", png).returncode == 0
     with open(png, "rb") as f:
