@@ -12,12 +12,14 @@ from typing import Callable
 from ..scene import Scene
 from .dam_break import dam_break
 from .hydrostatic import hydrostatic
+from .rotating_patch import rotating_patch
 from .standing_wave import standing_wave
 
 SCENES: dict[str, Callable[..., Scene]] = {
     "hydrostatic": hydrostatic,
     "dam-break": dam_break,
     "standing-wave": standing_wave,
+    "rotating-patch": rotating_patch,
 }
 
 
@@ -36,4 +38,4 @@ def options(name: str) -> dict[str, inspect.Parameter]:
     return dict(inspect.signature(SCENES[name]).parameters)
 
 
-__all__ = ["SCENES", "build", "dam_break", "hydrostatic", "options", "register", "standing_wave"]
+__all__ = ["SCENES", "build", "dam_break", "hydrostatic", "options", "register", "rotating_patch", "standing_wave"]
