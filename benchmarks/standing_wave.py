@@ -24,6 +24,17 @@ KEYS = ("status", "steps", "periods", "rms_error_3T", "energy_retention", "energ
         "amplitude_ratio", "settling", "settling_over_l0", "cg_iterations_mean", "cg_iterations_max")
 
 
+def run_preset(preset: str, dx: float, t_end: float, path: str, dt: float | None = None,
+               hl_form: str = "normalised") -> subprocess.CompletedProcess:
+    """One standing-wave run through the CLI, in its own process (a fresh JIT cache and a
+    clean timing); the HDF5 file ``path`` holds the result, stdout the one-screen summary."""
+    cmd = [sys.executable, "-m", "mpsjax.cli", "run", "standing-wave", "--schemes", preset, "--dx",
+           str(dx), "--t-end", str(t_end), "--out", path, "--no-progress", "--hl-form", hl_form]
+    if dt:
+        cmd += ["--dt", str(dt)]
+    return subprocess.run(cmd, capture_output=True, text=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--dx", type=float, default=0.02)
@@ -39,11 +50,7 @@ def main() -> None:
     rows, series = [], {}
     for preset in args.presets.split(","):
         path = os.path.join(HERE, "results", "runs", f"standing_wave_{preset}_{args.hl_form}_dx{args.dx}.h5")
-        cmd = [sys.executable, "-m", "mpsjax.cli", "run", "standing-wave", "--schemes", preset, "--dx",
-               str(args.dx), "--t-end", str(args.t_end), "--out", path, "--no-progress", "--hl-form", args.hl_form]
-        if args.dt:
-            cmd += ["--dt", str(args.dt)]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
+        proc = run_preset(preset, args.dx, args.t_end, path, dt=args.dt, hl_form=args.hl_form)
         line = [ln for ln in proc.stdout.splitlines() if "particle-steps/s" in ln]
         row = {"preset": preset, "hl_form": args.hl_form, "dx": args.dx, "t_end": args.t_end, "returncode": proc.returncode,
                "stderr": proc.stderr.strip().splitlines()[-1] if proc.returncode else ""}
