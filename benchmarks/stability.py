@@ -17,15 +17,17 @@ in about 20 minutes on 2 CPU cores (recorded in ``sizes``):
   energy (last vs first 10 % of the steps; < 1 means the perturbation decays); also the
   late kinetic energy per unit mass over the 1e-4 g H limit and the pressure noise (RMS
   residual of a linear fit p(y) over interior particles / rho g H) early and late.
-* ``dam-break``: the KO96 column (a = 0.146 m) at dx = 0.0146 m, 1 s (impact at
-  t ~ 0.3 s, splash and re-entry). Survived also requires the right-wall probe
+* ``dam-break``: the KO96 column (a = 0.146 m) at dx = 0.0146 m (200 fluid particles:
+  the finest that fits the time budget, not the "fine resolution" of the issue), to
+  0.6 s (impact on the far wall at t ~ 0.3 s, the run-up and the start of the plunge). Survived also requires the right-wall probe
   pressure (first fluid row) finite and >= 0 throughout. Metric: its peak / (rho g 2a).
-* ``cfl``: the same dam break to 0.5 s with dt = factor x the CFL limit
+* ``cfl``: the same dam break to 0.3 s with dt = factor x the CFL limit
   ``0.5 dx / (2 sqrt(g 2a))`` (the shallow-water front speed); the up-front check is
   bypassed (scene velocity scale lowered) so the in-run check is what stops it. Metric:
   the largest Courant number of an accepted step.
 
     python benchmarks/stability.py [--cases rotating-patch,cfl] [--presets MPS,MPS-HS]
+        [--previous rows.jsonl]   # rows printed by an interrupted run, kept as they are
 """
 
 from __future__ import annotations
@@ -53,8 +55,8 @@ SIZES = {
                                 gradient="pmin", dt_factors=(1.0,)),
     "hydrostatic-perturbed": dict(scene=dict(width=0.24, depth=0.24, dx=0.03, perturbation=0.05, seed=0),
                                   t_end=20.0, output_every=1.0, dt=5e-3),
-    "dam-break": dict(scene=dict(dx=0.0146), t_end=1.0, output_every=0.05),
-    "cfl": dict(scene=dict(dx=0.0146), t_end=0.5, output_every=0.05),
+    "dam-break": dict(scene=dict(dx=0.0146), t_end=0.6, output_every=0.05),
+    "cfl": dict(scene=dict(dx=0.0146), t_end=0.3, output_every=0.05),
 }
 
 
@@ -159,8 +161,12 @@ def main() -> None:
     parser.add_argument("--cases", default=",".join(SIZES))
     parser.add_argument("--presets", default=",".join(PRESETS))
     parser.add_argument("--out", default=os.path.join(HERE, "results", "stability.json"))
+    parser.add_argument("--previous", default=None, help="JSON lines of rows from an earlier, interrupted run")
     args = parser.parse_args()
     rows = []
+    if args.previous:
+        with open(args.previous) as f:
+            rows = [json.loads(line) for line in f if line.startswith("{")]
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as workdir:
         for case in args.cases.split(","):
@@ -172,8 +178,8 @@ def main() -> None:
     machine = {"platform": platform.platform(), "cpus": os.cpu_count()}
     with open(args.out, "w") as f:
         json.dump({"machine": machine, "sizes": SIZES, "dt_factors": DT_FACTORS,
-                   "total_wall_time_s": time.perf_counter() - start, "runs": rows}, f, indent=1, default=str)
-    print(f"{sum(r['survived'] for r in rows)}/{len(rows)} survived in {time.perf_counter() - start:.0f} s")
+                   "total_wall_time_s": sum(r["wall_time_s"] for r in rows), "runs": rows}, f, indent=1, default=str)
+    print(f"{sum(r['survived'] for r in rows)}/{len(rows)} survived in {sum(r['wall_time_s'] for r in rows):.0f} s")
 
 
 if __name__ == "__main__":

@@ -112,6 +112,62 @@ class Scene:
         if np.any(self.position < lo) or np.any(self.position > hi):
             raise ValueError("particles start outside the scene domain")
 
+    @classmethod
+    def from_particles(
+        cls,
+        fluid,
+        l0: float,
+        velocity=None,
+        wall=None,
+        dummy=None,
+        g: float = 9.81,
+        rho: float = 1000.0,
+        room: float | None = None,
+        velocity_scale: float | None = None,
+        name: str = "custom",
+        pressure_probes: tuple[PressureProbe, ...] = (),
+        **defaults: Any,
+    ) -> "Scene":
+        """A custom scene from particle positions, in one call.
+
+        Args:
+            fluid: ``(n_f, 2)`` fluid particle centres (m), e.g. from :func:`lattice`.
+            l0: the particle spacing (m).
+            velocity: ``(n_f, 2)`` initial fluid velocities (default at rest); walls and
+                dummies start at rest.
+            wall, dummy: ``(n_w, 2)`` and ``(n_d, 2)`` wall and dummy particle centres;
+                ``None`` for none (e.g. the rotating patch). :func:`tank` makes both.
+            g: gravity along ``-y`` (0 switches it off). rho: density.
+            room: margin (m) added around the particles' bounding box to make the
+                domain (default: half the largest extent of the box). A particle that
+                leaves the domain stops the run.
+            velocity_scale: largest expected speed (m/s) for the up-front CFL check;
+                default ``max(max|u0|, sqrt(2 g h))``, ``h`` the height of the box (the
+                free-fall speed over it).
+            defaults: configuration values the scene recommends (``dt``, ``t_end`` ...).
+        """
+        fluid = np.asarray(fluid, float).reshape(-1, 2)
+        parts = [fluid] + [np.asarray(a, float).reshape(-1, 2) for a in (wall, dummy) if a is not None]
+        kinds = [np.full(len(fluid), FLUID)]
+        if wall is not None:
+            kinds.append(np.full(len(parts[1]), WALL))
+        if dummy is not None:
+            kinds.append(np.full(len(parts[-1]), DUMMY))
+        position = np.concatenate(parts)
+        kind = np.concatenate(kinds).astype(np.int32)
+        u = np.zeros_like(position)
+        if velocity is not None:
+            u[: len(fluid)] = np.asarray(velocity, float).reshape(-1, 2)
+        lo, hi = position.min(axis=0), position.max(axis=0)
+        margin = 0.5 * float(np.max(hi - lo)) + l0 if room is None else float(room)
+        if velocity_scale is None:
+            velocity_scale = max(float(np.sqrt(np.max(np.sum(u**2, axis=1)))),
+                                 math.sqrt(2.0 * abs(g) * float(hi[1] - lo[1])), 1e-6)
+        return cls(name=name, position=position, velocity=u, kind=kind, l0=l0,
+                   domain_lo=tuple(map(float, lo - margin)), domain_hi=tuple(map(float, hi + margin)), rho=rho, g=g,
+                   pressure_probes=tuple(pressure_probes), velocity_scale=velocity_scale,
+                   defaults=dict(defaults))
+
     @property
     def n(self) -> int:
         return int(self.position.shape[0])
