@@ -156,13 +156,46 @@ def run_case(case: str, preset: str, dt_factor: float, workdir: str) -> dict:
     return row
 
 
+def table(rows: list[dict]) -> str:
+    """Markdown: one line per (case, dt factor), one column per preset: ``ok`` or the
+    failure (C = CFL, D = left the domain, N = non-finite, P = negative wall pressure,
+    R = rejected up front, G = pressure solve) with its time (s), then the metric."""
+    codes = {"CFL": "C", "a particle": "D", "non-finite": "N", "wall pressure": "P", "rejected": "R",
+             "pressure solve": "G"}
+    lines_of = sorted({(r["case"], r["dt_factor"]) for r in rows}, key=lambda c: (list(SIZES).index(c[0]), c[1]))
+    short = [p.replace("MPS-HS-HL-ECS-GC-DS", "...-DS") for p in PRESETS]
+    lines = ["| case | dt | " + " | ".join(short) + " |", "|---|---|" + "---|" * len(PRESETS)]
+    for case, factor in lines_of:
+        cells = []
+        for preset in PRESETS:
+            r = next((r for r in rows if r["case"] == case and r["dt_factor"] == factor and r["preset"] == preset),
+                     None)
+            if r is None:
+                cells.append("")
+                continue
+            metric = r.get("metric")
+            value = f"{metric:.3g}" if isinstance(metric, (int, float)) else "-"
+            if r["survived"]:
+                cells.append(f"ok {value}")
+            else:
+                code = next((v for k, v in codes.items() if r["reason"].startswith(k)), "?")
+                cells.append(f"{code} {r['time']:.3g}: {value}")
+        lines.append(f"| {case} | x{factor:g} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", default=",".join(SIZES))
     parser.add_argument("--presets", default=",".join(PRESETS))
     parser.add_argument("--out", default=os.path.join(HERE, "results", "stability.json"))
     parser.add_argument("--previous", default=None, help="JSON lines of rows from an earlier, interrupted run")
+    parser.add_argument("--table", action="store_true", help="print the README table of --out and stop")
     args = parser.parse_args()
+    if args.table:
+        with open(args.out) as f:
+            print(table(json.load(f)["runs"]))
+        return
     rows = []
     if args.previous:
         with open(args.previous) as f:
