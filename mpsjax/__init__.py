@@ -16,9 +16,12 @@ from .config import PRESETS, Config, ConfigError, Params, Schemes  # noqa: E402
 from .scene import Gauge, PressureProbe, Scene, lattice, tank  # noqa: E402
 from .simulate import Run, SimulationError, simulate  # noqa: E402
 from .step import Model, State, StepInfo  # noqa: E402
+from .rollout import Rollout, Trajectory, ensemble, rollout, stack_params  # noqa: E402
+from .calibrate import Calibration, calibrate  # noqa: E402
 
 __all__ = [
-    "Config", "ConfigError", "Gauge", "Model", "PRESETS", "Params", "PressureProbe", "Run",
-    "Scene", "Schemes", "SimulationError", "State", "StepInfo", "kernels", "lattice",
-    "operators", "scenes", "simulate", "tank", "theory",
+    "Calibration", "Config", "ConfigError", "Gauge", "Model", "PRESETS", "Params", "PressureProbe",
+    "Rollout", "Run", "Scene", "Schemes", "SimulationError", "State", "StepInfo", "Trajectory",
+    "calibrate", "ensemble", "kernels", "lattice", "operators", "rollout", "scenes", "simulate",
+    "stack_params", "tank", "theory",
 ]

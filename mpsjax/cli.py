@@ -1,4 +1,4 @@
-"""Command line: ``mpsjax run | report | plot``.
+"""Command line: ``mpsjax run | calibrate | report | plot | xdmf``.
 
 ``mpsjax run SCENE --help`` lists the scene's own options (generated from the scene
 builder's signature) beside the solver options, each with its default.
@@ -92,7 +92,7 @@ def cmd_run(argv: list[str]) -> int:
 
 
 def run_from_args(args) -> int:
-    from . import io, report, scenes
+    from . import io, report, scenes, xdmf
     from .config import ConfigError
     from .simulate import SimulationError, simulate
 
@@ -122,14 +122,60 @@ def run_from_args(args) -> int:
         print(f"mpsjax run: error: {exc}", file=sys.stderr)
         return 2
     except SimulationError as exc:
+        xdmf.write_xdmf(out)
         print(f"mpsjax run: stopped: {exc}\n  the file {out} keeps everything up to the last good state",
               file=sys.stderr)
         return 3
+    xdmf.write_xdmf(out)
     st = run.stats
     print(f"  steps {st['steps']}, wall {st['wall_time_s']:.1f} s (compile {st['compile_time_s']:.1f} s), "
           f"{st['particle_steps_per_second']:.3g} particle-steps/s, neighbour reallocations {st['reallocations']}")
     for line in report.summary_lines(report.report(out)):
         print(line)
+    return 0
+
+
+def cmd_calibrate(argv: list[str]) -> int:
+    from . import scenes
+    from .calibrate import calibrate
+    from .config import PARAM_NAMES, ConfigError
+    from .simulate import SimulationError
+
+    parser = argparse.ArgumentParser(
+        prog="mpsjax calibrate",
+        description="Tune coefficients by gradient (Adam, log space) against the standing-wave theory; "
+                    "the rollout uses --dt as a fixed step.")
+    parser.add_argument("scene", choices=["standing-wave"], help="scene (the loss is defined for the standing wave)")
+    parser.add_argument("--param", action="append", choices=PARAM_NAMES, required=True,
+                        help="a coefficient to calibrate (repeat for several)")
+    parser.add_argument("--horizon", type=float, required=True, help="training horizon, s")
+    parser.add_argument("--iters", type=int, default=20, help="optimiser iterations (default 20)")
+    parser.add_argument("--lr", type=float, default=0.05, help="Adam learning rate in log space (default 0.05)")
+    parser.add_argument("--validate-horizon", type=float, default=None,
+                        help="horizon of the validation run, s (default 3x --horizon)")
+    parser.add_argument("--checkpoint", type=int, default=1, help="steps per checkpoint (0: none; default 1)")
+    parser.add_argument("--out", required=True, help="JSON result file")
+    _solver_options(parser)
+    _scene_options(parser, "standing-wave")
+    args = parser.parse_args(argv)
+    options = {k[len("scene_"):]: v for k, v in vars(args).items() if k.startswith("scene_")}
+    try:
+        scene = scenes.build(args.scene, **options)
+        args.fixed_dt = True
+        config, params = build_config(args, scene)
+        result = calibrate(scene, config, tuple(args.param), params=params, horizon=args.horizon,
+                           iters=args.iters, learning_rate=args.lr, validate_horizon=args.validate_horizon,
+                           checkpoint=args.checkpoint or None)
+    except (ConfigError, ValueError) as exc:
+        print(f"mpsjax calibrate: error: {exc}", file=sys.stderr)
+        return 2
+    except SimulationError as exc:
+        print(f"mpsjax calibrate: stopped: {exc}", file=sys.stderr)
+        return 3
+    with open(args.out, "w") as f:
+        json.dump({"scene": args.scene, "scene_options": options, "config": config.to_dict(),
+                   **result.to_dict()}, f, indent=1)
+    print(f"wrote {args.out}")
     return 0
 
 
@@ -159,16 +205,24 @@ def cmd_plot(argv: list[str]) -> int:
     return 0
 
 
-COMMANDS = {"run": cmd_run, "report": cmd_report, "plot": cmd_plot}
+def cmd_xdmf(argv: list[str]) -> int:
+    from . import xdmf
+
+    return xdmf.main(argv)
+
+
+COMMANDS = {"run": cmd_run, "calibrate": cmd_calibrate, "report": cmd_report, "plot": cmd_plot, "xdmf": cmd_xdmf}
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help") or argv[0] not in COMMANDS:
-        print("usage: mpsjax {run,report,plot} ...\n"
+        print("usage: mpsjax {run,calibrate,report,plot} ...\n"
               "  run SCENE [options]   run a scene (mpsjax run SCENE --help for its options)\n"
+              "  calibrate standing-wave --param NAME --horizon T --iters N --out FILE.json\n"
               "  report FILE.h5 [--json]\n"
-              "  plot FILE.h5 --out FIG.png")
+              "  plot FILE.h5 --out FIG.png\n"
+              "  xdmf FILE.h5 [-o FILE.xdmf]   ParaView sidecar (mpsjax run writes one)")
         return 0 if argv and argv[0] in ("-h", "--help") else 2
     return COMMANDS[argv[0]](argv[1:])
 

@@ -15,14 +15,17 @@ symmetric (``K_ij = K_ji``) and positive definite (diagonally dominant; strictly
 known to stall on this problem, so a Jacobi preconditioner is used, warm-started from
 the previous pressure.
 
-Differentiation goes through ``jax.lax.custom_linear_solve``: the adjoint is a second
-CG solve of the same (symmetric) system, accurate to the same tolerance.
+Differentiation is implicit (:func:`solve`): the adjoint is a second CG solve of the
+same (symmetric) system, from zero, accurate to the same relative tolerance.
 """
 
 from __future__ import annotations
 
+import functools
+
 import equinox as eqx
 import jax
+import numpy as np
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int
 
@@ -108,11 +111,56 @@ def solve(
     operator: PoissonOperator, rhs: Float[Array, " n"], guess: Float[Array, " n"],
     tol: float, maxiter: int,
 ) -> tuple[Float[Array, " n"], SolveInfo]:
-    """Solve ``A p = rhs`` by PCG; differentiable by implicit differentiation."""
-    inverse_diagonal = 1.0 / operator.diagonal
-    guess = jnp.where(operator.unknown, guess, 0.0)
+    """Solve ``A p = rhs`` by PCG warm-started from ``guess``; reverse-differentiable.
 
-    def cg(matvec, b):
-        return preconditioned_cg(matvec, b, guess, inverse_diagonal, tol, maxiter)
+    The gradient is implicit (adjoint method): with ``lambda = A^{-1} p_bar`` (one more
+    PCG solve, from zero, to the same relative tolerance), ``rhs_bar = lambda`` and
+    ``A_bar = -lambda p^T`` (carried back to the coefficients of ``A``); ``guess`` gets
+    no gradient (the solution does not depend on it).
 
-    return jax.lax.custom_linear_solve(operator, rhs, cg, symmetric=True, has_aux=True)
+    Why not ``lax.custom_linear_solve``: it requires ``solve`` to be linear in the
+    right-hand side, and a warm start is not (``x0 = guess`` is an affine offset). It
+    then reuses the warm-started solve for the adjoint right-hand side, whose solution
+    has nothing to do with the pressure: measured on the standing wave, the adjoint
+    CG stopped with 0.1-0.2 % error in the gradient at any ``cg_tol``. Only reverse
+    mode is defined here (``jax.grad``/``jax.vjp``, also under ``vmap``), not ``jax.jvp``.
+    """
+    p, info = _solve(tol, maxiter, operator, rhs, guess)
+    return p, info
+
+
+def _pcg(operator, rhs, guess, tol, maxiter):
+    return preconditioned_cg(operator, rhs, guess, 1.0 / operator.diagonal, tol, maxiter)
+
+
+@functools.partial(jax.custom_vjp, nondiff_argnums=(0, 1))
+def _solve(tol, maxiter, operator, rhs, guess):
+    return _pcg(operator, rhs, jnp.where(operator.unknown, guess, 0.0), tol, maxiter)
+
+
+def _solve_fwd(tol, maxiter, operator, rhs, guess):
+    p, info = _solve(tol, maxiter, operator, rhs, guess)
+    return (p, info), (operator, p, guess)
+
+
+def _solve_bwd(tol, maxiter, residuals, cotangents):
+    operator, p, guess = residuals
+    p_bar = cotangents[0]
+    adjoint, _ = _pcg(operator, p_bar, jnp.zeros_like(p_bar), tol, maxiter)  # A symmetric: A^T = A
+    float_part = lambda op: (op.coupling, op.diagonal)  # noqa: E731
+
+    def apply(coupling, diagonal):
+        return PoissonOperator(j=operator.j, coupling=coupling, diagonal=diagonal, unknown=operator.unknown)(p)
+
+    _, pullback = jax.vjp(apply, *float_part(operator))
+    coupling_bar, diagonal_bar = pullback(-adjoint)
+    operator_bar = PoissonOperator(j=_zero_cotangent(operator.j), coupling=coupling_bar,
+                                   diagonal=diagonal_bar, unknown=_zero_cotangent(operator.unknown))
+    return operator_bar, adjoint, jnp.zeros_like(guess)
+
+
+def _zero_cotangent(x):
+    return np.zeros(x.shape, dtype=jax.dtypes.float0)
+
+
+_solve.defvjp(_solve_fwd, _solve_bwd)

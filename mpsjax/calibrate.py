@@ -1,0 +1,182 @@
+"""Gradient calibration of scheme coefficients against theory (optax).
+
+The loss of the standing wave is the RMS error of the centre elevation against the
+second-order theory over a horizon, in units of the amplitude:
+
+``L(theta) = sqrt( mean_k (eta_c(t_k; theta) - eta_th(t_k))^2 ) / a``,
+
+with ``eta_c`` the in-run gauge at ``x = L/2`` after each of the rollout's fixed steps
+and ``eta_th`` :meth:`mpsjax.theory.StandingWave.elevation`. The coefficients are
+optimised in log space (``theta = log p``: every calibrated coefficient is positive,
+and one learning rate suits coefficients of different magnitudes, e.g. DS strength
+O(1) and compressibility O(1e-9)); the gradient is ``jax.grad`` through the whole
+rollout (:class:`mpsjax.Rollout`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from .config import Config, ConfigError, PARAM_NAMES, Params
+from .rollout import Rollout, Trajectory
+from .scene import Scene
+from .theory import StandingWave
+
+
+def _standing_wave(scene: Scene) -> StandingWave:
+    info = scene.info
+    return StandingWave(length=info["length"], depth=info["depth"], amplitude=info["amplitude"],
+                        mode=info["mode"], g=scene.g)
+
+
+def standing_wave_error(roll: Rollout, scene: Scene) -> Callable[[Trajectory], jax.Array]:
+    """``trajectory -> RMS(eta_centre - eta_theory) / a`` over the rollout's steps."""
+    if scene.name != "standing-wave":
+        raise ConfigError("scene", f"the calibration loss is defined for the standing wave, not {scene.name!r}")
+    wave = _standing_wave(scene)
+    length = scene.info["length"]
+    theory = jnp.asarray(wave.elevation(0.5 * length, roll.times))
+    name = f"elevation_x{0.5 * length:.3f}"
+
+    def error(trajectory: Trajectory) -> jax.Array:
+        centre = roll.gauge(trajectory, name)
+        return jnp.sqrt(jnp.mean((centre - theory) ** 2)) / wave.amplitude
+
+    return error
+
+
+def wave_energy_retention(trajectory: Trajectory, scene: Scene, dt: float) -> float:
+    """``E_w / E_w(0)`` averaged over the last period, ``E_w = E_k + E_p - E_p,still``
+    (as ``energy_retention`` of :func:`mpsjax.report.standing_wave`)."""
+    period = scene.info["period"]
+    fluid = scene.kind == 0
+    initial = scene.particle_mass * scene.g * float(np.sum(scene.position[fluid, 1])) - scene.info["potential_still"]
+    ew = np.asarray(trajectory.info.kinetic + trajectory.info.potential) - scene.info["potential_still"]
+    last = max(1, int(round(period / dt)))
+    return float(ew[..., -last:].mean(axis=-1) / initial)
+
+
+@dataclasses.dataclass
+class Calibration:
+    """The result of :func:`calibrate` (``to_dict`` is the CLI's JSON)."""
+
+    names: tuple[str, ...]
+    initial_params: dict[str, float]
+    params: dict[str, float]
+    loss_history: list[float]
+    gradient_history: list[dict[str, float]]
+    horizon: float
+    validation: dict | None = None
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def calibrate(
+    scene: Scene,
+    config: Config,
+    names: tuple[str, ...] = ("ds_strength",),
+    *,
+    params: Params | None = None,
+    horizon: float,
+    iters: int = 20,
+    learning_rate: float = 0.05,
+    validate_horizon: float | None = None,
+    checkpoint: int | None = 1,
+    capacity: int | None = None,
+    log: Callable[[str], None] | None = print,
+) -> Calibration:
+    """Minimise the standing-wave error over ``horizon`` seconds in the coefficients
+    ``names`` with Adam (``learning_rate`` in log space: 0.05 is a 5 % step).
+
+    The rollout uses ``config.dt`` as a fixed step. The calibrated coefficients are
+    those of the lowest loss seen (``loss_history[k]`` is the loss of the coefficients
+    before the ``k``-th update). After the last iteration both the
+    initial and the calibrated coefficients are run (forward only) to
+    ``validate_horizon`` (default ``3 horizon``) and their errors and energy retention
+    are reported in ``validation``.
+
+    Raises:
+        ConfigError: an unknown name, or a non-positive coefficient to calibrate.
+        SimulationError: a rollout failed (NaN, CFL, overflow ...) during calibration.
+    """
+    params = params or Params()
+    names = tuple(names)
+    unknown = [n for n in names if n not in PARAM_NAMES]
+    if unknown or not names:
+        raise ConfigError("param", f"unknown parameter(s) {unknown or '(none)'}; choose from {list(PARAM_NAMES)}")
+    for n in names:
+        if not float(getattr(params, n)) > 0:
+            raise ConfigError(f"params.{n}", "must be > 0 to be calibrated (it is optimised in log space)")
+    if not iters >= 1:
+        raise ConfigError("iters", f"must be >= 1, got {iters}")
+    roll = Rollout.build(scene, config, horizon=horizon, capacity=capacity, checkpoint=checkpoint)
+    error = standing_wave_error(roll, scene)
+    base = params.to_dict()
+
+    def with_theta(theta: dict) -> Params:
+        return Params(**{**base, **{n: jnp.exp(theta[n]) for n in names}})
+
+    def loss(theta):
+        trajectory = roll(with_theta(theta))
+        return error(trajectory), trajectory.failed | trajectory.overflow
+
+    value_and_grad = jax.jit(jax.value_and_grad(loss, has_aux=True))
+    theta = {n: jnp.asarray(math.log(float(getattr(params, n)))) for n in names}
+    optimiser = optax.adam(learning_rate)
+    opt_state = optimiser.init(theta)
+    losses, grads_log, thetas = [], [], []
+    for it in range(iters):
+        (value, failed), grads = value_and_grad(theta)
+        if bool(failed) or not np.isfinite(float(value)):
+            roll(with_theta(theta)).check()
+        losses.append(float(value))
+        thetas.append(theta)
+        # d loss / d p = (d loss / d log p) / p
+        grads_log.append({n: float(grads[n]) / math.exp(float(theta[n])) for n in names})
+        if log:
+            values = ", ".join(f"{n} = {math.exp(float(theta[n])):.6g}" for n in names)
+            log(f"iter {it:3d}  loss {float(value):.6f}  {values}")
+        updates, opt_state = optimiser.update(grads, opt_state)
+        theta = optax.apply_updates(theta, updates)
+    best_params = with_theta(thetas[int(np.argmin(losses))])
+    result = Calibration(names=names, initial_params={n: float(getattr(params, n)) for n in names},
+                         params={n: float(getattr(best_params, n)) for n in names}, loss_history=losses,
+                         gradient_history=grads_log, horizon=horizon)
+    result.validation = validate(scene, config, params, best_params, horizon, validate_horizon or 3 * horizon,
+                                 capacity)
+    if log:
+        v = result.validation
+        log(f"validation to {v['horizon']:.3g} s: error {v['initial']['error']:.4f} -> {v['calibrated']['error']:.4f}, "
+            f"energy retention {v['initial']['energy_retention']:.4f} -> {v['calibrated']['energy_retention']:.4f}")
+    return result
+
+
+def validate(scene: Scene, config: Config, initial: Params, calibrated: Params, train_horizon: float,
+             horizon: float, capacity: int | None = None) -> dict:
+    """Error and energy retention of both coefficient sets on the training horizon and
+    on a longer one (forward only, one compiled rollout for both sets via ``vmap``)."""
+    from .rollout import ensemble, stack_params
+
+    roll = Rollout.build(scene, config, horizon=horizon, capacity=capacity, checkpoint=None)
+    trajectories = jax.jit(lambda p: ensemble(roll, p))(stack_params([initial, calibrated]))
+    trajectories.check()
+    theory = _standing_wave(scene).elevation(0.5 * scene.info["length"], roll.times)
+    centre = np.asarray(roll.gauge(trajectories, f"elevation_x{0.5 * scene.info['length']:.3f}"))
+    a = scene.info["amplitude"]
+    train = roll.times <= train_horizon + 1e-12
+    out = {"horizon": horizon, "train_horizon": train_horizon}
+    for i, key in enumerate(("initial", "calibrated")):
+        err = centre[i] - theory
+        one = jax.tree_util.tree_map(lambda x: x[i], trajectories)
+        out[key] = {"error": float(np.sqrt(np.mean(err**2)) / a),
+                    "error_train_horizon": float(np.sqrt(np.mean(err[train] ** 2)) / a),
+                    "energy_retention": wave_energy_retention(one, scene, roll.dt)}
+    return out

@@ -1,0 +1,106 @@
+"""Differentiable rollout: equal to simulate, gradients against finite differences,
+checkpointing, padded neighbour slots, overflow, vmapped ensembles."""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mpsjax import Config, Params, Rollout, Schemes, SimulationError, ensemble, scenes, simulate, stack_params
+from mpsjax.calibrate import standing_wave_error
+
+DT = 1.25e-3
+N_STEPS = 80  # 0.1 s: DS pairs (closer than 0.9 l0) appear after ~40 steps here
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return scenes.build("standing-wave", dx=0.05)
+
+
+@pytest.fixture(scope="module")
+def config():
+    return Config(schemes=Schemes.parse("MPS-HS-HL-ECS-GC-DS"), dt=DT, adaptive_dt=False,
+                  t_end=N_STEPS * DT, output_every=N_STEPS * DT)
+
+
+@pytest.fixture(scope="module")
+def roll(scene, config):
+    return Rollout.build(scene, config, N_STEPS)
+
+
+@pytest.fixture(scope="module")
+def loss_and_grad(roll, scene):
+    error = standing_wave_error(roll, scene)
+    loss = jax.jit(lambda p: error(roll(p)))
+    return loss, jax.jit(jax.grad(lambda p: error(roll(p))))
+
+
+def test_rollout_reproduces_simulate_with_fixed_dt(roll, scene, config):
+    trajectory = jax.jit(lambda p: roll(p))(Params())
+    run = simulate(scene, config, progress=False)
+    assert not bool(trajectory.failed)
+    # the same step function in the same order: equal to round-off
+    np.testing.assert_allclose(np.asarray(trajectory.info.gauges), run.steps["gauges"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(np.asarray(trajectory.state.position), np.asarray(run.state.position), rtol=0, atol=1e-12)
+
+
+def test_gradient_matches_central_differences(loss_and_grad):
+    loss, grad = loss_and_grad
+    g = grad(Params())
+    # Step chosen by measurement: at h = 1e-4 a central difference of this loss can
+    # straddle a kink (a clamp or surface flag switching) and is off by up to 20x; for
+    # h in 1e-7..1e-5 it is flat and agrees with the gradient to ~1e-6 (relative).
+    for name, h in (("ds_strength", 1e-6), ("viscosity", 1e-9), ("ecs_scale", 1e-6)):
+        p = Params().to_dict()
+        fd = (loss(Params(**{**p, name: p[name] + h})) - loss(Params(**{**p, name: p[name] - h}))) / (2 * h)
+        ad = float(getattr(g, name))
+        assert abs(ad) > 0, name
+        assert ad == pytest.approx(float(fd), rel=1e-4), name
+
+
+def test_checkpointing_does_not_change_the_gradient(scene, config, loss_and_grad):
+    _, grad = loss_and_grad
+    reference = grad(Params())
+    for checkpoint in (None, 8):
+        roll = Rollout.build(scene, config, N_STEPS, checkpoint=checkpoint)
+        error = standing_wave_error(roll, scene)
+        g = jax.grad(lambda p: error(roll(p)))(Params())
+        for name in ("ds_strength", "viscosity", "compressibility"):
+            # the same arithmetic, recomputed: equal up to reassociation round-off
+            assert float(getattr(g, name)) == pytest.approx(float(getattr(reference, name)), rel=1e-9)
+
+
+def test_padded_neighbour_slots_give_finite_gradients(scene, config):
+    # three times the needed slots: most rows end in padding (index n, r = 0)
+    roll = Rollout.build(scene, config, 10, capacity=3 * Rollout.build(scene, config, 1).neighbours.idx.shape[1])
+    g = jax.grad(lambda p: jnp.sum(roll(p).state.position ** 2))(Params())
+    for name, value in Params().to_dict().items():
+        assert np.isfinite(float(getattr(g, name))), name
+    start = roll.initial
+    g0 = jax.grad(lambda x: jnp.sum(roll(Params(), eqx.tree_at(lambda s: s.position, start, x)).state.position ** 2))(
+        start.position)
+    assert np.all(np.isfinite(np.asarray(g0)))
+
+
+def test_overflow_is_reported_not_ignored(scene, config):
+    roll = Rollout.build(scene, config, 5)
+    # a list sized for the lattice stretched 1.5x has too few slots for the real one
+    sparse = eqx.tree_at(lambda s: s.position, roll.initial, 1.5 * roll.initial.position)
+    roll = eqx.tree_at(lambda r: r.neighbours, roll, roll.model.allocate(sparse))
+    trajectory = roll(Params())
+    assert bool(trajectory.overflow) and bool(trajectory.failed)
+    with pytest.raises(SimulationError, match="overflow"):
+        trajectory.check()
+
+
+def test_vmapped_ensemble_equals_members_run_alone(scene, config):
+    roll = Rollout.build(scene, config, 40)
+    members = [Params(ds_strength=s) for s in (0.2, 0.5, 1.0)]
+    together = jax.jit(lambda p: ensemble(roll, p))(stack_params(members))
+    for i, p in enumerate(members):
+        alone = roll(p)
+        np.testing.assert_allclose(np.asarray(together.state.position[i]), np.asarray(alone.state.position),
+                                   rtol=0, atol=1e-12)  # same arithmetic per member (round-off)
+        np.testing.assert_allclose(np.asarray(together.info.gauges[i]), np.asarray(alone.info.gauges), rtol=0, atol=1e-12)
