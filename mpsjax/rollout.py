@@ -75,9 +75,11 @@ class Rollout(eqx.Module):
 
     ``checkpoint`` (rematerialisation of the backward pass): ``None`` stores every
     step's intermediates; ``1`` checkpoints each step (stores only the state between
-    steps); ``k > 1`` nests: each chunk of ``k`` steps is checkpointed and recomputed
-    as a whole, storing ``n_steps / k`` states (``k ~ sqrt(n_steps)`` is the classic
-    choice). The value and the gradient are the same in every mode.
+    steps); ``k > 1`` nests two levels: the state is stored at every ``k``-th step
+    and, while a chunk is recomputed in the backward pass, at each of its ``k`` steps,
+    so ``n_steps / k + k`` states are held instead of ``n_steps`` (``k ~ sqrt(n_steps)``),
+    for one more forward recomputation. The value and the gradient are the same in
+    every mode (measured: ``benchmarks/results/gradients.json``).
     """
 
     model: Model = eqx.field(static=True)
@@ -135,7 +137,7 @@ class Rollout(eqx.Module):
 
             @jax.checkpoint
             def chunk(carry, _):
-                return jax.lax.scan(one, carry, None, length=k)
+                return jax.lax.scan(jax.checkpoint(one), carry, None, length=k)
 
             carry, info = jax.lax.scan(chunk, carry, None, length=self.n_steps // k)
             info = jax.tree_util.tree_map(lambda a: a.reshape((self.n_steps,) + a.shape[2:]), info)

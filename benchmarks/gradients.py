@@ -1,0 +1,117 @@
+"""Cost of gradients through a whole rollout, and ensemble throughput.
+
+For the standing wave (full preset, fixed dt) and the calibration loss (RMS centre
+elevation error against theory), per checkpoint mode (none, every step, nested chunks
+of ~sqrt(n) steps):
+
+* forward time, forward+backward (``jax.value_and_grad``) time, their ratio;
+* XLA's memory analysis of the compiled gradient (argument + output + temporary
+  buffers: the peak the executable allocates), before running it; a mode whose
+  analysis exceeds ``--memory-limit-gb`` is reported but not run;
+* compile times.
+
+Then the ensemble: ``--members`` DS strengths run as one vmapped call against the same
+members one after another (members per second).
+
+    python benchmarks/gradients.py --dx 0.01 --steps 2000    # the issue's case
+    python benchmarks/gradients.py --dx 0.02 --steps 500     # what fits beside other work
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import time
+
+import jax
+import jax.numpy as jnp
+
+import mpsjax
+from mpsjax import Config, Params, Rollout, Schemes, scenes
+from mpsjax.calibrate import standing_wave_error
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def timed(fn, *args):
+    t0 = time.perf_counter()
+    out = jax.block_until_ready(fn(*args))
+    return out, time.perf_counter() - t0
+
+
+def memory_bytes(compiled) -> int | None:
+    m = compiled.memory_analysis()
+    if m is None:
+        return None
+    return int(m.argument_size_in_bytes + m.output_size_in_bytes + m.temp_size_in_bytes - m.alias_size_in_bytes)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--dx", type=float, default=0.01)
+    ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--members", type=int, default=8)
+    ap.add_argument("--ensemble-steps", type=int, default=200)
+    ap.add_argument("--memory-limit-gb", type=float, default=12.0)
+    ap.add_argument("--out", default=os.path.join(HERE, "results", "gradients.json"))
+    args = ap.parse_args()
+
+    scene = scenes.build("standing-wave", dx=args.dx)
+    dt = scene.defaults["dt"]
+    config = Config(schemes=Schemes.parse("MPS-HS-HL-ECS-GC-DS"), dt=dt, adaptive_dt=False)
+    params = Params()
+    nested = max(d for d in range(1, int(math.isqrt(args.steps)) + 1) if args.steps % d == 0)
+    rows = []
+    for checkpoint in (1, nested, None):
+        roll = Rollout.build(scene, config, args.steps, checkpoint=checkpoint)
+        error = standing_wave_error(roll, scene)
+        forward = jax.jit(lambda p, roll=roll, error=error: error(roll(p)))
+        gradient = jax.jit(jax.value_and_grad(lambda p, roll=roll, error=error: error(roll(p))))
+        row = {"checkpoint": checkpoint, "particles": scene.n, "steps": args.steps, "dt": dt}
+        t0 = time.perf_counter()
+        fwd = forward.lower(params).compile()
+        row["forward_compile_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        grad = gradient.lower(params).compile()
+        row["gradient_compile_s"] = time.perf_counter() - t0
+        row["forward_memory_bytes"] = memory_bytes(fwd)
+        row["gradient_memory_bytes"] = memory_bytes(grad)
+        if row["gradient_memory_bytes"] and row["gradient_memory_bytes"] > args.memory_limit_gb * 2**30:
+            row["skipped"] = f"memory analysis {row['gradient_memory_bytes'] / 2**30:.1f} GiB > limit"
+        else:
+            value, row["forward_s"] = timed(fwd, params)
+            (gvalue, g), row["gradient_s"] = timed(grad, params)
+            row["gradient_over_forward"] = row["gradient_s"] / row["forward_s"]
+            row["loss"] = float(value)
+            row["d_loss_d_ds_strength"] = float(g.ds_strength)
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+
+    # ensemble: vmapped vs sequential
+    roll = Rollout.build(scene, config, args.ensemble_steps, checkpoint=None)
+    strengths = [0.1 + 0.9 * i / max(args.members - 1, 1) for i in range(args.members)]
+    members = mpsjax.stack_params([Params(ds_strength=s) for s in strengths])
+    together = jax.jit(lambda p: mpsjax.ensemble(roll, p)).lower(members).compile()
+    alone = jax.jit(lambda p: roll(p)).lower(params).compile()
+    _, t_vmap = timed(together, members)
+    t0 = time.perf_counter()
+    for s in strengths:
+        jax.block_until_ready(alone(Params(ds_strength=s)))
+    t_seq = time.perf_counter() - t0
+    ensemble = {"members": args.members, "steps": args.ensemble_steps, "particles": scene.n,
+                "vmapped_s": t_vmap, "sequential_s": t_seq, "members_per_s_vmapped": args.members / t_vmap,
+                "members_per_s_sequential": args.members / t_seq, "vmapped_memory_bytes": memory_bytes(together)}
+    print(json.dumps(ensemble), flush=True)
+    machine = {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version(),
+               "jax": jax.__version__}
+    with open(args.out, "w") as f:
+        json.dump({"machine": machine, "device": str(jax.devices()[0].platform), "dx": args.dx,
+                   "schemes": config.schemes.label, "gradient": rows, "ensemble": ensemble}, f, indent=1)
+    print("wrote", args.out)
+
+
+if __name__ == "__main__":
+    main()
