@@ -13,8 +13,8 @@ Layout (stable; see README "HDF5 layout"):
   ``solver/rebuilds`` (1 where the neighbour list was rebuilt), ``solver/courant``,
   ``solver/surface_particles`` (S,); attributes ``reallocations``, ``capacity``.
 * ``budget/`` (only with ``Config.budget``): ``budget/time (S,)`` and one dataset per
-  mechanism (``gravity``, ``viscosity``, ``collision``, ``pressure``, ``clamp``,
-  ``ds`` as switched on; see :meth:`mpsjax.step.Model._budget`): the mechanical energy
+  mechanism (``gravity``, ``viscosity``, ``collision``, ``pressure``, ``p_min``,
+  ``clamp``, ``ds`` as switched on; see :meth:`mpsjax.step.Model._budget`): the mechanical energy
   it has added since ``t = 0`` (J/m, cumulative); attributes ``initial_kinetic`` and
   ``initial_potential`` (J/m) and ``mechanisms`` (JSON list, the order) so that ``sum(budget) = E(t) - E(0)`` can be checked.
 

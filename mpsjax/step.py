@@ -147,7 +147,10 @@ class Model:
         scale = ref.hl_normalisation if s.hl_form == "normalised" else 1.0
         return (scale / ref.n0) * k
 
-    def _pressure_gradient(self, pr, p, kind, surface) -> Float[Array, "n 2"]:
+    def _pressure_gradient(self, pr, p, kind, surface, difference_only: bool = False) -> Float[Array, "n 2"]:
+        """``grad p``: p_min form ``(d/n0) sum (p_j - p_hat_i) r_ij/r^2 w`` or the
+        midpoint form; ``difference_only`` keeps ``p_j - p_i`` of the p_min numerator
+        (the energy budget's split of the p_min term ``p_i - p_hat_i``)."""
         s = self.config.schemes
         re = self.config.re_grad * self.l0
         n0 = self.ref_grad.n0
@@ -157,7 +160,9 @@ class Model:
         p_j = pr.gather(p)
         neighbour_min = jnp.min(jnp.where(w > 0, p_j, jnp.inf), axis=1)
         p_hat = jnp.minimum(p, neighbour_min)
-        if s.gradient == "pmin":
+        if difference_only:
+            diff = p_j - p[:, None]
+        elif s.gradient == "pmin":
             diff = p_j - p_hat[:, None]
         else:
             # antisymmetric midpoint numerator p_i + p_j (Oochi 2010; OpenMps
@@ -290,18 +295,25 @@ class Model:
         p, solve_info = pressure.solve(operator, rhs, state.pressure, c.cg_tol, c.cg_maxiter)
         p = jnp.where(unknown, p, 0.0)
 
-        # 5. corrector (with the clamped pressure; the budget splits off the clamp's part)
-        def correction(p):
-            return jnp.where(fluid2, -(dt / rho) * self._pressure_gradient(ps, p, kind, surface), 0.0)
+        # 5. corrector (with the clamped pressure)
+        def correction(p, difference_only=False):
+            grad = self._pressure_gradient(ps, p, kind, surface, difference_only)
+            return jnp.where(fluid2, -(dt / rho) * grad, 0.0)
 
+        p_solved = p
         if s.clamp_negative:
-            p_solved, p = p, jnp.maximum(p, 0.0)
+            p = jnp.maximum(p, 0.0)
         du = correction(p)
-        if s.clamp_negative and c.budget:
-            increments["pressure"] = correction(p_solved)
-            increments["clamp"] = du - increments["pressure"]
-        else:
-            increments["pressure"] = du
+        increments["pressure"] = du
+        if c.budget:  # split: p_j - p_i part, p_min part p_i - p_hat_i, clamp's change
+            solved = correction(p_solved) if s.clamp_negative else du
+            if s.gradient == "pmin":
+                increments["pressure"] = correction(p_solved, difference_only=True)
+                increments["p_min"] = solved - increments["pressure"]
+            else:
+                increments["pressure"] = solved
+            if s.clamp_negative:
+                increments["clamp"] = du - solved
         velocity_new = velocity_star + du
         position_new = position_star + dt * du
 
@@ -322,14 +334,18 @@ class Model:
         """The mechanisms of the energy budget, in the order of :attr:`StepInfo.budget`."""
         s = self.config.schemes
         return (("gravity", "viscosity") + (("collision",) if s.collision else ()) + ("pressure",)
-                + (("clamp",) if s.clamp_negative else ()) + (("ds",) if s.ds else ()))
+                + (("p_min",) if s.gradient == "pmin" else ()) + (("clamp",) if s.clamp_negative else ())
+                + (("ds",) if s.ds else ()))
 
     def _budget(self, old: State, new: State, increments: dict) -> Float[Array, " m"]:
         """Mechanical energy each mechanism adds in this step (J/m), summing exactly to
         ``Delta(E_k + E_p)``.
 
-        The velocity update is a sum of increments ``du = sum_m du_m`` (gravity,
-        viscosity, collision, pressure, clamp, DS). Mechanism ``m`` does the work
+        The velocity update is a sum of increments ``du = sum_m du_m``: gravity,
+        viscosity, collision, pressure (the gradient of the solved pressure with the
+        numerator ``p_j - p_i``), p_min (the rest of the p_min numerator,
+        ``p_i - p_hat_i``, a repulsion that is zero for a linear field), clamp (the
+        change of the correction when ``p < 0`` is set to 0), DS. Mechanism ``m`` does the work
         ``W_m = m_p sum_i u_bar_i . du_m,i`` with ``u_bar = (u^k + u^{k+1})/2``, so that
         ``sum_m W_m = Delta E_k`` exactly, whatever the order of the updates. (Charging
         each increment at the velocity it was applied to instead splits one step into

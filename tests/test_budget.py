@@ -33,7 +33,7 @@ def _mechanical_energy_change(result):
 
 def test_every_mechanism_is_accounted_with_all_schemes_on(run):
     result, _ = run
-    assert result.budget_names == ("gravity", "viscosity", "collision", "pressure", "clamp", "ds")
+    assert result.budget_names == ("gravity", "viscosity", "collision", "pressure", "p_min", "clamp", "ds")
 
 
 def test_mechanisms_sum_to_the_change_of_mechanical_energy(run):
