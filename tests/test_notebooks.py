@@ -15,7 +15,7 @@ NOTEBOOKS = sorted(glob.glob(os.path.join(ROOT, "notebooks", "*.ipynb")))
 
 def test_notebooks_are_found():
     names = {os.path.basename(p) for p in NOTEBOOKS}
-    assert {"quickstart.ipynb", "schemes.ipynb"} <= names
+    assert {"calibration.ipynb", "quickstart.ipynb", "schemes.ipynb"} <= names
 
 
 def test_notebooks_are_committed_without_outputs():
