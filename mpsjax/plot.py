@@ -63,6 +63,16 @@ def plot(path: str, out: str) -> str:
         axes[1].set_xlabel("t (s)")
         axes[1].legend()
         axes[1].set_title("wave energy")
+    elif scene == "solitary-wave":
+        info = data["attrs"]["scene_info"]
+        h = float(info["depth"])
+        for x in info["gauges"]:
+            key = f"probes/height_x{x:.3f}"
+            if key in data:
+                ax.plot(data["probes/time"], (data[key] - h) / h, lw=0.8, label=f"x = {x:g} m")
+        ax.axhline(float(info["height_ratio"]), color="k", ls="--", lw=0.6, label="target H/h")
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("eta / h")
     else:
         ax.plot(data["solver/time"], data["solver/cg_iterations"], label="CG iterations")
         ax.set_xlabel("t (s)")

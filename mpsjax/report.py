@@ -274,3 +274,58 @@ def standing_wave(data: dict[str, Any]) -> dict[str, Any]:
 
 
 REPORTS["standing-wave"] = standing_wave
+
+
+def solitary_wave(data: dict[str, Any]) -> dict[str, Any]:
+    """Crest height and arrival per gauge against the solitary-wave theory.
+
+    * ``a_over_h``: the gauge's largest height above the still depth, over h;
+    * ``crest_time``: when it occurs (parabolic refinement between steps);
+    * ``celerity``: least-squares slope of gauge position against crest time (needs 2
+      gauges), with ``celerity_theory = sqrt(g (h + H))`` for the target H and for the
+      measured first-gauge H (``celerity_theory_measured``);
+    * ``decay_vs_keulegan``: a/h at the 9 m gauge over Keulegan's laminar prediction
+      from the 1 m value (2-D, bed only; benchmarks.md 2.4), when both gauges exist.
+    """
+    from .theory import keulegan_ratio
+
+    attrs = data["attrs"]
+    info = attrs["scene_info"]
+    g, h, H = float(attrs["g"]), float(info["depth"]), float(info["height"])
+    nu = float(attrs["params"]["viscosity"])
+    t = data["probes/time"]
+    out = _common(data)
+    out["height_ratio_target"] = H / h
+    gauges, a_over_h, crest_time = [], [], []
+    for x in info["gauges"]:
+        key = f"probes/height_x{x:.3f}"
+        if key not in data or not len(t):
+            continue
+        eta = data[key] - h
+        k = int(np.argmax(eta))
+        tk = float(t[k])
+        if 0 < k < len(t) - 1:  # vertex of the parabola through the three samples
+            e0, e1, e2 = eta[k - 1], eta[k], eta[k + 1]
+            denom = e0 - 2 * e1 + e2
+            if denom < 0:
+                tk += 0.5 * (e0 - e2) / denom * float(t[k + 1] - t[k])
+        if k == len(t) - 1:  # still rising at the end: the crest has not arrived
+            continue
+        gauges.append(float(x))
+        a_over_h.append(float(eta[k] / h))
+        crest_time.append(float(tk))
+    out["gauges"] = gauges
+    out["a_over_h"] = a_over_h
+    out["crest_time"] = crest_time
+    out["celerity"] = float(np.polyfit(crest_time, gauges, 1)[0]) if len(gauges) >= 2 else None
+    out["celerity_theory"] = math.sqrt(g * (h + H))
+    out["celerity_theory_measured"] = math.sqrt(g * h * (1 + a_over_h[0])) if a_over_h else None
+    if 1.0 in gauges and 9.0 in gauges:
+        a1, a9 = a_over_h[gauges.index(1.0)], a_over_h[gauges.index(9.0)]
+        predicted = a1 * float(keulegan_ratio(a1, 8.0, h, nu=nu, g=g))
+        out["a_over_h_keulegan_9m"] = predicted
+        out["decay_vs_keulegan"] = a9 / predicted
+    return out
+
+
+REPORTS["solitary-wave"] = solitary_wave

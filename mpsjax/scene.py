@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from .operators import DUMMY, FLUID, KIND_CODES, WALL
+from .operators import DUMMY, FLUID, KIND_CODES, MOVING_WALL, WALL
 
 
 @dataclasses.dataclass(frozen=True)
@@ -76,6 +76,10 @@ class Scene:
         options: the builder's arguments (to rebuild the scene on resume).
         defaults: configuration values this scene recommends (``dt``, ``t_end`` ...).
         info: scene-specific constants for reports (e.g. still depth).
+        motion: a prescribed rigid motion (:mod:`mpsjax.motion`) of the particles
+            flagged in ``moving``, or ``None`` (no moving walls).
+        moving: ``(n,)`` bool, the particles that follow ``motion`` (moving walls and
+            the dummies behind them); ``None`` without a motion.
     """
 
     name: str
@@ -93,6 +97,8 @@ class Scene:
     options: dict[str, Any] = dataclasses.field(default_factory=dict)
     defaults: dict[str, Any] = dataclasses.field(default_factory=dict)
     info: dict[str, Any] = dataclasses.field(default_factory=dict)
+    motion: Any = None
+    moving: np.ndarray | None = None
 
     def __post_init__(self):
         self.position = np.asarray(self.position, float)
@@ -108,6 +114,16 @@ class Scene:
         unknown = set(np.unique(self.kind)) - set(KIND_CODES.values())
         if unknown:
             raise ValueError(f"unknown particle kinds {sorted(unknown)}")
+        has_moving_walls = bool(np.any(self.kind == MOVING_WALL))
+        if self.motion is None:
+            if has_moving_walls or self.moving is not None:
+                raise ValueError("scene has moving-wall particles (or a 'moving' mask) but no motion")
+        else:
+            self.moving = np.asarray(self.moving, bool)
+            if self.moving.shape != (n,) or not np.any(self.moving & (self.kind == MOVING_WALL)):
+                raise ValueError("a scene with a motion needs moving (n,) flagging its moving_wall particles")
+            if np.any(self.moving & (self.kind == FLUID)):
+                raise ValueError("moving flags fluid particles: only walls and dummies follow a motion")
         lo, hi = np.asarray(self.domain_lo), np.asarray(self.domain_hi)
         if np.any(self.position < lo) or np.any(self.position > hi):
             raise ValueError("particles start outside the scene domain")

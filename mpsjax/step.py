@@ -14,6 +14,10 @@ as static switches; equations in ``shared/reference/schemes.md``):
    (p_min or CMPS gradient, optionally GC-corrected);
 6. DS: antisymmetric pair correction of too-close pairs.
 
+Moving walls (a scene with a ``motion``): the moving particles take their prescribed
+position and velocity at ``t^{k+1}`` before the quantities at ``r*``, so the PND, the
+HS source (through ``u_ij``), viscosity and collision see the wall where it will be.
+
 Everything is a pure function of ``(state, neighbours, params, dt)``; switches that
 are off are never traced.
 """
@@ -42,6 +46,7 @@ class State(eqx.Module):
     kind: Int[Array, " n"]
     time: Float[Array, ""]
     step: Int[Array, ""]
+    moving: Bool[Array, " n"] | None = None  # particles following Model.motion (None: no motion)
 
 
 class StepInfo(eqx.Module):
@@ -81,6 +86,7 @@ class Model:
     ref_lap: kernels.LatticeReference
     gauges: tuple
     probes: tuple
+    motion: object = None  # mpsjax.motion object of the moving walls, or None
 
     @classmethod
     def build(cls, scene: Scene, config: Config) -> "Model":
@@ -95,7 +101,7 @@ class Model:
             ref_pnd=kernels.lattice_reference(s.kernel, re_pnd, l0),
             ref_grad=kernels.lattice_reference(s.kernel, re_grad, l0),
             ref_lap=kernels.lattice_reference(s.kernel, re_lap, l0),
-            gauges=tuple(scene.gauges), probes=tuple(scene.pressure_probes),
+            gauges=tuple(scene.gauges), probes=tuple(scene.pressure_probes), motion=scene.motion,
         )
 
     @property
@@ -110,9 +116,15 @@ class Model:
 
     def initial_state(self, scene: Scene) -> State:
         dt = self.dtype
+        velocity = jnp.asarray(scene.velocity, dt)
+        moving = None
+        if self.motion is not None:
+            moving = jnp.asarray(scene.moving)
+            velocity = jnp.where(moving[:, None], self.motion.velocity(0.0).astype(dt), velocity)
         return State(
+            moving=moving,
             position=jnp.asarray(scene.position, dt),
-            velocity=jnp.asarray(scene.velocity, dt),
+            velocity=velocity,
             pressure=jnp.zeros(scene.n, dt),
             kind=jnp.asarray(scene.kind, jnp.int32),
             time=jnp.asarray(0.0, jnp.float64 if jax.config.jax_enable_x64 else jnp.float32),
@@ -264,6 +276,11 @@ class Model:
         }
         velocity_star = velocity + increments["gravity"] + increments["viscosity"]
         position_star = jnp.where(fluid2, state.position + dt * velocity_star, state.position)
+        if self.motion is not None:  # moving walls: prescribed position and velocity at t^{k+1}
+            moving2 = state.moving[:, None]
+            shift = (self.motion.displacement(time_next) - self.motion.displacement(state.time)).astype(self.dtype)
+            position_star = jnp.where(moving2, state.position + shift, position_star)
+            velocity_star = jnp.where(moving2, self.motion.velocity(time_next).astype(self.dtype), velocity_star)
 
         if s.collision:
             pr_col = operators.pairs(position_star, nbrs.idx)
@@ -324,7 +341,7 @@ class Model:
             position_new = position_new + dt * dv
 
         new_state = State(position=position_new, velocity=velocity_new, pressure=p, kind=kind,
-                          time=time_next, step=state.step + 1)
+                          time=time_next, step=state.step + 1, moving=state.moving)
         budget = self._budget(state, new_state, increments) if c.budget else None
         info = self._info(new_state, dt, solve_info, surface, start_nbrs, nbrs, budget)
         return new_state, nbrs, info

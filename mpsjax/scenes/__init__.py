@@ -13,6 +13,7 @@ from ..scene import Scene
 from .dam_break import dam_break
 from .hydrostatic import hydrostatic
 from .rotating_patch import rotating_patch
+from .solitary_wave import solitary_wave
 from .standing_wave import standing_wave
 
 SCENES: dict[str, Callable[..., Scene]] = {
@@ -20,6 +21,7 @@ SCENES: dict[str, Callable[..., Scene]] = {
     "dam-break": dam_break,
     "standing-wave": standing_wave,
     "rotating-patch": rotating_patch,
+    "solitary-wave": solitary_wave,
 }
 
 
@@ -38,4 +40,4 @@ def options(name: str) -> dict[str, inspect.Parameter]:
     return dict(inspect.signature(SCENES[name]).parameters)
 
 
-__all__ = ["SCENES", "build", "dam_break", "hydrostatic", "options", "register", "rotating_patch", "standing_wave"]
+__all__ = ["SCENES", "build", "dam_break", "hydrostatic", "options", "register", "rotating_patch", "solitary_wave", "standing_wave"]

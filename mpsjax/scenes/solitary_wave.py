@@ -1,0 +1,64 @@
+"""Solitary wave made by a Goring piston in a flume (the seed's second benchmark;
+reference/benchmarks.md section 2)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..motion import GoringPiston
+from ..operators import FLUID, MOVING_WALL, WALL
+from ..scene import Scene, lattice, tank
+from ..theory.solitary import GoringPaddle
+
+
+def solitary_wave(height_ratio: float = 0.3, depth: float = 0.1, length: float = 12.0, dx: float = 0.005,
+                  gauge_spacing: float = 1.0, g: float = 9.81, rho: float = 1000.0) -> Scene:
+    """Still water of ``depth`` h in a flume of ``length``; the left wall is a piston
+    that makes a solitary wave of height ``H = height_ratio h`` (Goring 1978).
+
+    * The piston (2 moving-wall layers in the PPE, 2 dummy layers behind) starts with
+      its face at ``x = 0`` and moves by the stroke ``S = 2H/(kappa h)`` (0.127 m for
+      H/h = 0.3) in ``T_p = (2/(kappa c))(3.8 + H/h)``; the bed and the far wall are
+      fixed.
+    * Gauges every ``gauge_spacing`` m from the piston's rest face (``probes/height_x...``:
+      the surface height above the bed, every step) up to ``length - 1`` m.
+    * ``length``: the default 12 m keeps the reflection from the far wall out of the 9 m
+      record: the crest reaches 9 m at about ``T_p/2 + 9/c`` and its reflection is back
+      at 9 m ``2 (12 - 9)/c = 5.3 s`` later (c = 1.13 m/s), while the wave (``|eta| > 1 %``
+      of H within ``3/kappa = 0.63 m`` of the crest) passes a gauge in about 1.1 s.
+    * ``t_end`` (default): the crest passes the last gauge plus ``3/kappa`` behind it.
+    """
+    if dx <= 0:
+        raise ValueError(f"invalid dx: must be > 0, got {dx}")
+    if not 0 < height_ratio < 0.78:
+        raise ValueError(f"invalid height_ratio: must be in (0, 0.78) (breaking limit), got {height_ratio}")
+    if length < 1.0 + 0.5 * gauge_spacing:
+        raise ValueError(f"invalid length: needs room for a gauge at {gauge_spacing} m, got {length}")
+    H = height_ratio * depth
+    paddle = GoringPaddle(height=H, depth=depth, g=g)
+    fluid = lattice(0.0, length, 0.0, depth, dx)
+    top = depth + 2 * H + 4 * dx
+    position, kind, lo, hi = tank(length, top, dx, fluid, headroom=top)
+    x, y = position[:, 0], position[:, 1]
+    moving = (x < 0) & (y > 0) & (kind != FLUID)
+    kind = np.where(moving & (kind == WALL), MOVING_WALL, kind).astype(np.int32)
+    lo = (lo[0], lo[1])
+    c = paddle.celerity
+    xs = np.arange(gauge_spacing, length - 1.0 + 1e-9, gauge_spacing)
+    t_end = 0.5 * paddle.duration + (xs[-1] + 3.0 / paddle.kappa) / c
+    scene = Scene(
+        name="solitary-wave", position=position, velocity=0 * position, kind=kind, l0=dx,
+        domain_lo=lo, domain_hi=hi, rho=rho, g=g, motion=GoringPiston(paddle), moving=moving,
+        velocity_scale=1.5 * paddle.max_velocity,
+        options=dict(height_ratio=height_ratio, depth=depth, length=length, dx=dx, gauge_spacing=gauge_spacing,
+                     g=g, rho=rho),
+        defaults=dict(dt=min(1e-3, 0.1 * dx), t_end=round(t_end, 3), output_every=0.05),
+        info=dict(depth=depth, height=H, height_ratio=height_ratio, length=length, celerity=c,
+                  kappa=paddle.kappa, stroke=paddle.stroke, paddle_duration=paddle.duration,
+                  gauges=xs.tolist()),
+    )
+    span = (depth - 4 * dx, depth + 2 * H + 4 * dx)
+    scene.gauges = tuple(scene.gauge(float(xg), *span, reference=0.0, quantity="height") for xg in xs)
+    return scene
