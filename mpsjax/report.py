@@ -280,7 +280,7 @@ def solitary_wave(data: dict[str, Any]) -> dict[str, Any]:
     """Crest height and arrival per gauge against the solitary-wave theory.
 
     * ``a_over_h``: the gauge's largest height above the still depth, over h;
-    * ``crest_time``: when it occurs (parabolic refinement between steps);
+    * ``crest_time``: the centroid in time of the top half of the peak;
     * ``celerity``: least-squares slope of gauge position against crest time (needs 2
       gauges), with ``celerity_theory = sqrt(g (h + H))`` for the target H and for the
       measured first-gauge H (``celerity_theory_measured``);
@@ -303,14 +303,18 @@ def solitary_wave(data: dict[str, Any]) -> dict[str, Any]:
             continue
         eta = data[key] - h
         k = int(np.argmax(eta))
-        tk = float(t[k])
-        if 0 < k < len(t) - 1:  # vertex of the parabola through the three samples
-            e0, e1, e2 = eta[k - 1], eta[k], eta[k + 1]
-            denom = e0 - 2 * e1 + e2
-            if denom < 0:
-                tk += 0.5 * (e0 - e2) / denom * float(t[k + 1] - t[k])
         if k == len(t) - 1:  # still rising at the end: the crest has not arrived
             continue
+        # crest time: centroid of the contiguous top half of the peak (a sech^2 crest is
+        # symmetric; robust to the step-to-step noise of the highest sample)
+        top = eta > 0.5 * eta[k]
+        lo_k, hi_k = k, k
+        while lo_k > 0 and top[lo_k - 1]:
+            lo_k -= 1
+        while hi_k < len(t) - 1 and top[hi_k + 1]:
+            hi_k += 1
+        window = slice(lo_k, hi_k + 1)
+        tk = float(np.sum(t[window] * eta[window]) / np.sum(eta[window]))
         gauges.append(float(x))
         a_over_h.append(float(eta[k] / h))
         crest_time.append(float(tk))

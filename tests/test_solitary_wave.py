@@ -48,23 +48,27 @@ def test_piston_scene_flags_its_walls():
 
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory):
-    """dx = 0.01 m (10 particles over the depth), H/h = 0.3, a 3 m flume to the 2 m gauge."""
+    """dx = 0.01 m (10 particles over the depth), H/h = 0.3, a 3 m flume to the 2 m gauge,
+    dt = 1e-3 s (2e-3 s stops on the CFL check as the crest forms), preset
+    MPS-HS-HL-ECS-GC: at this resolution DS at its default strength 0.5 damps the crest
+    to a/h = 0.247 at 1 m (-18 %); with DS strength 0.2 it is 0.278 (2 m flume)."""
     path = str(tmp_path_factory.mktemp("sol") / "sol.h5")
     scene = scenes.build("solitary-wave", dx=0.01, length=3.0)
     config = Config(dt=scene.defaults["dt"], t_end=scene.defaults["t_end"], output_every=0.5,
-                    schemes=Schemes.parse("MPS-HS-HL-ECS-GC-DS"))
+                    schemes=Schemes.parse("MPS-HS-HL-ECS-GC"))
     simulate(scene, config, out=path, progress=False)
     return report.report(path)
 
 
 def test_crest_height_near_the_target(short_run):
-    # target H/h = 0.3; measured at dx = 0.01 m: 0.247 (1 m) and 0.244 (2 m). The issue's
-    # 15 % band is not met at this resolution (-18 %): asserted at 20 % and reported.
+    # target H/h = 0.3 (first-order Goring generation, so a few % low at H/h = 0.3);
+    # band 15 % (issue 4). Measured: 0.267 (1 m), 0.292 (2 m).
     assert short_run["gauges"] == [1.0, 2.0]
     for a in short_run["a_over_h"]:
-        assert a == pytest.approx(0.3, rel=0.20)
+        assert a == pytest.approx(0.3, rel=0.15)
 
 
 def test_crest_travels_at_the_solitary_wave_celerity(short_run):
-    # c = sqrt(g (h + H)) = 1.129 m/s for H/h = 0.3 (benchmarks.md 2.2); measured 1.150
+    # c = sqrt(g (h + H)) = 1.129 m/s for H/h = 0.3 (benchmarks.md 2.2); band 5 % (issue 4);
+    # measured 1.116 m/s (crest times: centroid of the top half of each peak)
     assert short_run["celerity"] == pytest.approx(short_run["celerity_theory"], rel=0.05)

@@ -23,7 +23,7 @@ def solitary_wave(height_ratio: float = 0.3, depth: float = 0.1, length: float =
       H/h = 0.3) in ``T_p = (2/(kappa c))(3.8 + H/h)``; the bed and the far wall are
       fixed.
     * Gauges every ``gauge_spacing`` m from the piston's rest face (``probes/height_x...``:
-      the surface height above the bed, every step) up to ``length - 1`` m.
+      the surface height above the bed, every step) up to ``length - 0.5`` m.
     * ``length``: the default 12 m keeps the reflection from the far wall out of the 9 m
       record: the crest reaches 9 m at about ``T_p/2 + 9/c`` and its reflection is back
       at 9 m ``2 (12 - 9)/c = 5.3 s`` later (c = 1.13 m/s), while the wave (``|eta| > 1 %``
@@ -34,8 +34,9 @@ def solitary_wave(height_ratio: float = 0.3, depth: float = 0.1, length: float =
         raise ValueError(f"invalid dx: must be > 0, got {dx}")
     if not 0 < height_ratio < 0.78:
         raise ValueError(f"invalid height_ratio: must be in (0, 0.78) (breaking limit), got {height_ratio}")
-    if length < 1.0 + 0.5 * gauge_spacing:
-        raise ValueError(f"invalid length: needs room for a gauge at {gauge_spacing} m, got {length}")
+    if length < gauge_spacing + 0.5:
+        raise ValueError(f"invalid length: needs room for a gauge at {gauge_spacing} m, 0.5 m from the far wall, "
+                         f"got {length}")
     H = height_ratio * depth
     paddle = GoringPaddle(height=H, depth=depth, g=g)
     fluid = lattice(0.0, length, 0.0, depth, dx)
@@ -46,7 +47,7 @@ def solitary_wave(height_ratio: float = 0.3, depth: float = 0.1, length: float =
     kind = np.where(moving & (kind == WALL), MOVING_WALL, kind).astype(np.int32)
     lo = (lo[0], lo[1])
     c = paddle.celerity
-    xs = np.arange(gauge_spacing, length - 1.0 + 1e-9, gauge_spacing)
+    xs = np.arange(gauge_spacing, length - 0.5 + 1e-9, gauge_spacing)
     t_end = 0.5 * paddle.duration + (xs[-1] + 3.0 / paddle.kappa) / c
     scene = Scene(
         name="solitary-wave", position=position, velocity=0 * position, kind=kind, l0=dx,

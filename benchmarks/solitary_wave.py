@@ -1,0 +1,102 @@
+"""The seed's Fig. 5: crest height a/h at the gauges for the 7 presets.
+
+One ``mpsjax run solitary-wave`` process per preset (sequential: 2 cores); HDF5 runs go
+to benchmarks/results/runs/ (not committed). Writes benchmarks/results/solitary_wave.json
+(a/h per gauge, crest times, celerity, decay_vs_keulegan when the 1 m and 9 m gauges
+exist) and solitary_wave.png (a/h against gauge position per preset, and the full
+preset's gauge records).
+
+    python benchmarks/solitary_wave.py --dx 0.01 --length 12       # the seed's gauges 1-9 m (hours on CPU)
+    python benchmarks/solitary_wave.py --dx 0.01 --length 4 --presets MPS-HS-HL-ECS-GC,MPS-HS-HL-ECS-GC-DS
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+from standing_wave import PRESETS  # noqa: E402
+
+KEYS = ("status", "steps", "gauges", "a_over_h", "crest_time", "celerity", "celerity_theory",
+        "celerity_theory_measured", "decay_vs_keulegan", "a_over_h_keulegan_9m", "cg_iterations_mean")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--dx", type=float, default=0.01)
+    ap.add_argument("--length", type=float, default=12.0)
+    ap.add_argument("--height-ratio", type=float, default=0.3)
+    ap.add_argument("--presets", default=",".join(PRESETS))
+    ap.add_argument("--out", default=os.path.join(HERE, "results", "solitary_wave.json"))
+    args = ap.parse_args()
+    runs_dir = os.path.join(HERE, "results", "runs")
+    os.makedirs(runs_dir, exist_ok=True)
+    from mpsjax import report
+
+    rows, records = [], {}
+    for preset in args.presets.split(","):
+        path = os.path.join(runs_dir, f"solitary_{preset}_dx{args.dx}_L{args.length}.h5")
+        cmd = [sys.executable, "-m", "mpsjax.cli", "run", "solitary-wave", "--schemes", preset, "--dx", str(args.dx),
+               "--length", str(args.length), "--height-ratio", str(args.height_ratio), "--out", path, "--no-progress"]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        line = [ln.strip() for ln in proc.stdout.splitlines() if "particle-steps/s" in ln]
+        row = {"preset": preset, "dx": args.dx, "length": args.length, "height_ratio": args.height_ratio,
+               "returncode": proc.returncode, "summary": line[0] if line else proc.stderr.strip()[-300:]}
+        if os.path.exists(path):
+            m = report.report(path)
+            row.update({k: m.get(k) for k in KEYS})
+            from mpsjax import io
+
+            data = io.read(path)
+            t = data["probes/time"]
+            every = max(1, len(t) // 1500)
+            records[preset] = {"time": t[::every].tolist(),
+                               **{f"{x:g}": data[f"probes/height_x{x:.3f}"][::every].tolist() for x in m["gauges"]}}
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    machine = {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version()}
+    with open(args.out, "w") as f:
+        json.dump({"machine": machine, "device": "cpu", "runs": rows, "records": records}, f, indent=1)
+    plot(rows, records, args.out.replace(".json", ".png"))
+    print("wrote", args.out)
+
+
+def plot(rows, records, out) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(14, 4.5))
+    for r in rows:
+        if r.get("gauges"):
+            axes[0].plot(r["gauges"], r["a_over_h"], "o-", label=r["preset"])
+    if rows:
+        axes[0].axhline(rows[0]["height_ratio"], color="k", ls="--", lw=0.7, label="target H/h")
+    axes[0].set_xlabel("gauge position (m)")
+    axes[0].set_ylabel("a/h")
+    axes[0].legend(fontsize=7)
+    axes[0].set_title(f"solitary wave, dx = {rows[0]['dx'] if rows else '?'} m")
+    if records:
+        preset = list(records)[-1]
+        rec = records[preset]
+        for k, v in rec.items():
+            if k != "time":
+                axes[1].plot(rec["time"], v, lw=0.8, label=f"x = {k} m")
+        axes[1].set_xlabel("t (s)")
+        axes[1].set_ylabel("surface height (m)")
+        axes[1].set_title(preset)
+        axes[1].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()
