@@ -103,7 +103,7 @@ def plot(rows: list[dict], series: dict, out: str) -> None:
 
     done = [r for r in rows if r.get("budget")]
     names = sorted({k for r in done for k in r["budget"]},
-                   key=lambda k: ["gravity", "viscosity", "collision", "pressure", "p_min", "clamp", "ds"].index(k))
+                   key=lambda k: ["gravity", "viscosity", "collision", "pressure", "p_min", "clamp", "ds", "wall_motion"].index(k))
     colours = dict(zip(names, plt.get_cmap("tab10").colors))
     fig, axes = plt.subplots(1, 2, figsize=(15, 5.5))
     ax = axes[0]

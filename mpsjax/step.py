@@ -159,6 +159,17 @@ class Model:
         scale = ref.hl_normalisation if s.hl_form == "normalised" else 1.0
         return (scale / ref.n0) * k
 
+    def _pressure_force_on_walls(self, pr, p, moving) -> Float[Array, "2"]:
+        """Pressure force of the surroundings on the moving walls (N/m),
+        ``F = -sum_w l0^2 grad p_w`` over the moving-wall particles, with
+        ``grad p_w = (d/n0) sum_j (p_j - p_w) r_wj/r^2 w`` over every neighbour (dummies
+        behind the wall at ``p = 0``): by the divergence theorem the surface integral
+        ``-oint p n dA`` over the wall body."""
+        w = self._weights(pr, self.config.re_grad * self.l0)
+        diff = jnp.where(w > 0, pr.gather(p) - p[:, None], 0.0)
+        grad = operators.gradient(pr, diff, w, self.ref_grad.n0)
+        return -self.l0**2 * jnp.sum(jnp.where(moving[:, None], grad, 0.0), axis=0)
+
     def _pressure_gradient(self, pr, p, kind, surface, difference_only: bool = False) -> Float[Array, "n 2"]:
         """``grad p``: p_min form ``(d/n0) sum (p_j - p_hat_i) r_ij/r^2 w`` or the
         midpoint form; ``difference_only`` keeps ``p_j - p_i`` of the p_min numerator
@@ -331,6 +342,8 @@ class Model:
                 increments["pressure"] = solved
             if s.clamp_negative:
                 increments["clamp"] = du - solved
+            if self.motion is not None:
+                wall_force = self._pressure_force_on_walls(ps, p, state.moving)
         velocity_new = velocity_star + du
         position_new = position_star + dt * du
 
@@ -342,7 +355,9 @@ class Model:
 
         new_state = State(position=position_new, velocity=velocity_new, pressure=p, kind=kind,
                           time=time_next, step=state.step + 1, moving=state.moving)
-        budget = self._budget(state, new_state, increments) if c.budget else None
+        budget = None
+        if c.budget:
+            budget = self._budget(state, new_state, increments, wall_force if self.motion is not None else None)
         info = self._info(new_state, dt, solve_info, surface, start_nbrs, nbrs, budget)
         return new_state, nbrs, info
 
@@ -352,9 +367,9 @@ class Model:
         s = self.config.schemes
         return (("gravity", "viscosity") + (("collision",) if s.collision else ()) + ("pressure",)
                 + (("p_min",) if s.gradient == "pmin" else ()) + (("clamp",) if s.clamp_negative else ())
-                + (("ds",) if s.ds else ()))
+                + (("ds",) if s.ds else ()) + (("wall_motion",) if self.motion is not None else ()))
 
-    def _budget(self, old: State, new: State, increments: dict) -> Float[Array, " m"]:
+    def _budget(self, old: State, new: State, increments: dict, wall_force=None) -> Float[Array, " m"]:
         """Mechanical energy each mechanism adds in this step (J/m), summing exactly to
         ``Delta(E_k + E_p)``.
 
@@ -373,6 +388,14 @@ class Model:
         ``W_g + Delta E_p = (m_p g dt / 2) sum_i (v_i^{k+1} - v_i^k)``: the energy error
         of the symplectic-Euler exchange with the potential energy, which telescopes to
         ``g dt/2`` times the change of vertical momentum (bounded).
+
+        Moving walls: ``wall_motion`` is the work the walls do on the water,
+        ``-F . U_bar dt`` with ``F`` the pressure force on them
+        (:meth:`_pressure_force_on_walls`) and ``U_bar`` their mean velocity over the
+        step (zero for a wall at rest). The water receives it through the pressure
+        correction, so it is taken out of ``pressure`` (which keeps the rest: the
+        numerical work of the pressure inside the water) and the sum still closes.
+        (Viscous and collision forces of the walls are left in those terms.)
         """
         fluid = (new.kind == FLUID)[:, None]
         u_bar = jnp.where(fluid, 0.5 * (old.velocity + new.velocity), 0.0)
@@ -380,6 +403,11 @@ class Model:
         potential_change = (diagnostics.potential_energy(new.position, new.kind == FLUID, self.mass, self.g)
                             - diagnostics.potential_energy(old.position, old.kind == FLUID, self.mass, self.g))
         work["gravity"] = work["gravity"] + potential_change
+        if wall_force is not None:
+            moving = old.moving[:, None]
+            wall_velocity = jnp.sum(jnp.where(moving, 0.5 * (old.velocity + new.velocity), 0.0), axis=0) / jnp.sum(moving)
+            work["wall_motion"] = -jnp.dot(wall_velocity, wall_force) * (new.time - old.time)
+            work["pressure"] = work["pressure"] - work["wall_motion"]
         return jnp.stack([work[name] for name in self.budget_names])
 
     def _info(self, st: State, dt, solve_info, surface, start_nbrs, nbrs, budget=None) -> StepInfo:

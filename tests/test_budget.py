@@ -94,3 +94,22 @@ def test_budget_is_off_by_default(tmp_h5):
         assert "budget" not in f
     with pytest.raises(ValueError, match="budget"):
         result.budget()
+
+
+def test_the_piston_does_work_only_while_it_moves(tmp_h5):
+    # solitary-wave piston (dx = 0.02 m, 1.6 m flume) run past the end of its stroke
+    scene = scenes.build("solitary-wave", dx=0.02, length=1.6)
+    stop = scene.info["paddle_duration"]
+    config = Config(dt=2e-3, adaptive_dt=False, t_end=round(stop + 0.1, 3), output_every=0.5, budget=True)
+    result = simulate(scene, config, out=tmp_h5, progress=False)
+    assert result.budget_names[-1] == "wall_motion"
+    work = result.steps["budget"][:, -1]
+    after = result.steps["time"] > stop + 2e-3
+    assert after.sum() > 10
+    np.testing.assert_array_equal(work[after], 0.0)  # a wall at rest does no work
+    # while moving it pushes the water: it must supply at least the energy of the
+    # solitary wave, (8/(3 sqrt 3)) rho g H^1.5 h^1.5 = 2.5 J/m for H/h = 0.3
+    # (benchmarks.md 2.4); measured 8.5 J/m (the wave plus the water it lifts into it)
+    assert work.sum() > 2.5
+    total = result.steps["budget"].sum(axis=1).cumsum()
+    np.testing.assert_allclose(total, _mechanical_energy_change(result), rtol=0, atol=1e-9)
