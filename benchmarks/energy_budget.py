@@ -3,8 +3,9 @@
 Each preset runs ``mpsjax run standing-wave --budget`` (one process each, one after the
 other: the machine has 2 cores); the HDF5 runs go to benchmarks/results/runs/ (not
 committed). Writes benchmarks/results/energy_budget.json (final energy added by each
-mechanism, J/m, the closure error, the wave energy it compares with, and the cost of
-the accounting) and energy_budget.png (stacked bars per preset, and the cumulative
+mechanism, J/m, the closure error, the wave energy it compares with, the cost of
+the accounting, and for ``--still-presets`` the same run with a flat surface: the
+settling baseline, whose budget is subtracted to give the wave's own) and energy_budget.png (stacked bars per preset, and the cumulative
 budget against time for the full preset).
 
     python benchmarks/energy_budget.py --dx 0.02 --t-end 10
@@ -26,9 +27,14 @@ from standing_wave import PRESETS  # noqa: E402
 FULL = "MPS-HS-HL-ECS-GC-DS"
 
 
-def run(preset: str, dx: float, t_end: float, path: str, budget: bool = True) -> tuple[int, str]:
+def run(preset: str, dx: float, t_end: float, path: str, budget: bool = True, amplitude: float | None = None,
+        reuse: bool = False) -> tuple[int, str]:
+    if reuse and os.path.exists(path):
+        return 0, "reused " + path
     cmd = [sys.executable, "-m", "mpsjax.cli", "run", "standing-wave", "--schemes", preset, "--dx", str(dx),
            "--t-end", str(t_end), "--out", path, "--no-progress"] + (["--budget"] if budget else [])
+    if amplitude is not None:
+        cmd += ["--amplitude", repr(amplitude)]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     line = [ln.strip() for ln in proc.stdout.splitlines() if "particle-steps/s" in ln]
     return proc.returncode, line[0] if line else proc.stderr.strip()[-300:]
@@ -59,6 +65,10 @@ def main() -> None:
     ap.add_argument("--presets", default=",".join(PRESETS))
     ap.add_argument("--overhead-t-end", type=float, default=1.0,
                     help="simulated time of the with/without --budget timing runs (0: skip)")
+    ap.add_argument("--still-presets", default="",
+                    help="presets also run with a flat surface (amplitude 1e-6 m): the settling baseline, "
+                         "subtracted to give the wave's own budget")
+    ap.add_argument("--reuse", action="store_true", help="reuse HDF5 runs already in results/runs/")
     ap.add_argument("--out", default=os.path.join(HERE, "results", "energy_budget.json"))
     args = ap.parse_args()
     runs_dir = os.path.join(HERE, "results", "runs")
@@ -68,7 +78,7 @@ def main() -> None:
     rows, series = [], {}
     for preset in args.presets.split(","):
         path = os.path.join(runs_dir, f"energy_budget_{preset}_dx{args.dx}.h5")
-        rc, summary = run(preset, args.dx, args.t_end, path)
+        rc, summary = run(preset, args.dx, args.t_end, path, reuse=args.reuse)
         row = {"preset": preset, "dx": args.dx, "t_end": args.t_end, "returncode": rc, "summary": summary}
         if os.path.exists(path):
             data = io.read(path)
@@ -83,9 +93,19 @@ def main() -> None:
             every = max(1, len(t) // 400)
             series[preset] = {"time": t[::every].tolist(), "measured": measured[::every].tolist(),
                               **{k: v[::every].tolist() for k, v in cumulative.items()}}
+        if preset in args.still_presets.split(",") and row.get("budget"):
+            still_path = os.path.join(runs_dir, f"energy_budget_still_{preset}_dx{args.dx}.h5")
+            run(preset, args.dx, args.t_end, still_path, amplitude=1e-6, reuse=args.reuse)
+            still = report.budget(io.read(still_path))
+            row["still_budget"], row["still_measured"] = still["mechanisms"], still["measured"]
+            row["wave_budget"] = {k: v - still["mechanisms"][k] for k, v in row["budget"].items()}
+            row["wave_measured"] = row["measured"] - still["measured"]
         rows.append(row)
         print(json.dumps({k: v for k, v in row.items() if k != "summary"}), flush=True)
     cost = overhead(args.dx, args.overhead_t_end, runs_dir) if args.overhead_t_end > 0 else None
+    if cost is None and args.reuse and os.path.exists(args.out):
+        with open(args.out) as f:
+            cost = json.load(f).get("budget_overhead")
     machine = {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version()}
     with open(args.out, "w") as f:
         json.dump({"machine": machine, "device": "cpu", "budget_overhead": cost, "runs": rows,
@@ -105,7 +125,8 @@ def plot(rows: list[dict], series: dict, out: str) -> None:
     names = sorted({k for r in done for k in r["budget"]},
                    key=lambda k: ["gravity", "viscosity", "collision", "pressure", "p_min", "clamp", "ds", "wall_motion"].index(k))
     colours = dict(zip(names, plt.get_cmap("tab10").colors))
-    fig, axes = plt.subplots(1, 2, figsize=(15, 5.5))
+    waves = [r for r in done if r.get("wave_budget")]
+    fig, axes = plt.subplots(1, 3 if waves else 2, figsize=(22 if waves else 15, 5.5))
     ax = axes[0]
     x = np.arange(len(done))
     up, down = np.zeros(len(done)), np.zeros(len(done))
@@ -119,9 +140,25 @@ def plot(rows: list[dict], series: dict, out: str) -> None:
     ax.plot(x, [-r["wave_energy_initial"] for r in done], "rv", label="-E_w(0) (all wave energy)")
     ax.axhline(0, color="k", lw=0.5)
     ax.set_xticks(x, [r["preset"].replace("MPS-", "").replace("-", "\n") or "MPS" for r in done], fontsize=8)
-    ax.set_ylabel("energy added by t_end (J/m)")
-    ax.set_title(f"standing wave, dx = {done[0]['dx'] if done else '?'} m, t = {done[0]['time'] if done else '?'} s")
+    ax.set_yscale("symlog", linthresh=1.0)
+    ax.set_ylabel("energy added by t_end (J/m; symlog)")
+    ax.set_title(f"standing wave, dx = {done[0]['dx'] if done else '?'} m, to {done[0]['t_end'] if done else '?'} s "
+                 "(MPS: to its failure)")
     ax.legend(fontsize=8)
+    if waves:
+        ax = axes[2]
+        x = np.arange(len(waves))
+        width = 0.8 / len(names)
+        for i, name in enumerate(names):
+            ax.bar(x + (i - len(names) / 2) * width, [r["wave_budget"].get(name, 0.0) for r in waves], width,
+                   color=colours[name], label=name)
+        ax.plot(x, [r["wave_measured"] for r in waves], "k_", ms=30, mew=2.5, label="measured, wave minus still")
+        ax.plot(x, [-r["wave_energy_initial"] for r in waves], "rv", label="-E_w(0)")
+        ax.axhline(0, color="k", lw=0.5)
+        ax.set_xticks(x, [r["preset"] for r in waves], fontsize=8)
+        ax.set_ylabel("wave run minus still-water run (J/m)")
+        ax.set_title("the wave's own budget (settling baseline removed)")
+        ax.legend(fontsize=8)
     ax = axes[1]
     if FULL in series:
         s = series[FULL]

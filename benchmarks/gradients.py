@@ -56,6 +56,8 @@ def main() -> None:
     ap.add_argument("--members", type=int, default=8)
     ap.add_argument("--ensemble-steps", type=int, default=200)
     ap.add_argument("--memory-limit-gb", type=float, default=12.0)
+    ap.add_argument("--memory-only", action="store_true",
+                    help="compile and record XLA's memory analysis, run nothing (no ensemble)")
     ap.add_argument("--out", default=os.path.join(HERE, "results", "gradients.json"))
     args = ap.parse_args()
 
@@ -79,7 +81,9 @@ def main() -> None:
         row["gradient_compile_s"] = time.perf_counter() - t0
         row["forward_memory_bytes"] = memory_bytes(fwd)
         row["gradient_memory_bytes"] = memory_bytes(grad)
-        if row["gradient_memory_bytes"] and row["gradient_memory_bytes"] > args.memory_limit_gb * 2**30:
+        if args.memory_only:
+            row["skipped"] = "--memory-only"
+        elif row["gradient_memory_bytes"] and row["gradient_memory_bytes"] > args.memory_limit_gb * 2**30:
             row["skipped"] = f"memory analysis {row['gradient_memory_bytes'] / 2**30:.1f} GiB > limit"
         else:
             value, row["forward_s"] = timed(fwd, params)
@@ -89,6 +93,16 @@ def main() -> None:
             row["d_loss_d_ds_strength"] = float(g.ds_strength)
         rows.append(row)
         print(json.dumps(row), flush=True)
+
+    machine = {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version(),
+               "jax": jax.__version__}
+    result = {"machine": machine, "device": str(jax.devices()[0].platform), "dx": args.dx,
+              "schemes": config.schemes.label, "gradient": rows}
+    if args.memory_only:
+        with open(args.out, "w") as f:
+            json.dump(result, f, indent=1)
+        print("wrote", args.out)
+        return
 
     # ensemble: vmapped vs sequential
     roll = Rollout.build(scene, config, args.ensemble_steps, checkpoint=None)
@@ -105,11 +119,8 @@ def main() -> None:
                 "vmapped_s": t_vmap, "sequential_s": t_seq, "members_per_s_vmapped": args.members / t_vmap,
                 "members_per_s_sequential": args.members / t_seq, "vmapped_memory_bytes": memory_bytes(together)}
     print(json.dumps(ensemble), flush=True)
-    machine = {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version(),
-               "jax": jax.__version__}
     with open(args.out, "w") as f:
-        json.dump({"machine": machine, "device": str(jax.devices()[0].platform), "dx": args.dx,
-                   "schemes": config.schemes.label, "gradient": rows, "ensemble": ensemble}, f, indent=1)
+        json.dump({**result, "ensemble": ensemble}, f, indent=1)
     print("wrote", args.out)
 
 
