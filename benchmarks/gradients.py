@@ -56,6 +56,8 @@ def main() -> None:
     ap.add_argument("--members", type=int, default=8)
     ap.add_argument("--ensemble-steps", type=int, default=200)
     ap.add_argument("--memory-limit-gb", type=float, default=12.0)
+    ap.add_argument("--fd", action="store_true",
+                    help="also central differences of the loss in ds_strength (h = 1e-6, 1e-4, 1e-2)")
     ap.add_argument("--memory-only", action="store_true",
                     help="compile and record XLA's memory analysis, run nothing (no ensemble)")
     ap.add_argument("--out", default=os.path.join(HERE, "results", "gradients.json"))
@@ -91,6 +93,10 @@ def main() -> None:
             row["gradient_over_forward"] = row["gradient_s"] / row["forward_s"]
             row["loss"] = float(value)
             row["d_loss_d_ds_strength"] = float(g.ds_strength)
+            if checkpoint == 1 and args.fd:  # is the long-horizon loss smooth enough to descend?
+                row["central_differences_ds_strength"] = {
+                    f"{h:g}": float((fwd(Params(ds_strength=0.5 + h)) - fwd(Params(ds_strength=0.5 - h))) / (2 * h))
+                    for h in (1e-6, 1e-4, 1e-2)}
         rows.append(row)
         print(json.dumps(row), flush=True)
 
