@@ -25,11 +25,11 @@ KEYS = ("status", "steps", "periods", "rms_error_3T", "energy_retention", "energ
 
 
 def run_preset(preset: str, dx: float, t_end: float, path: str, dt: float | None = None,
-               hl_form: str = "normalised") -> subprocess.CompletedProcess:
+               hl_form: str = "normalised", extra: list[str] = ()) -> subprocess.CompletedProcess:
     """One standing-wave run through the CLI, in its own process (a fresh JIT cache and a
     clean timing); the HDF5 file ``path`` holds the result, stdout the one-screen summary."""
     cmd = [sys.executable, "-m", "mpsjax.cli", "run", "standing-wave", "--schemes", preset, "--dx",
-           str(dx), "--t-end", str(t_end), "--out", path, "--no-progress", "--hl-form", hl_form]
+           str(dx), "--t-end", str(t_end), "--out", path, "--no-progress", "--hl-form", hl_form, *extra]
     if dt:
         cmd += ["--dt", str(dt)]
     return subprocess.run(cmd, capture_output=True, text=True)

@@ -34,8 +34,9 @@ def _solver_options(parser: argparse.ArgumentParser) -> None:
     for f in dataclasses.fields(Config):
         if f.name in ("schemes", "dt", "adaptive_dt", "t_end", "output_every", "dt_min", "budget"):
             continue
-        g.add_argument("--" + f.name.replace("_", "-"), type=type(getattr(c, f.name)), default=None,
-                       help=f"(default {getattr(c, f.name)})")
+        default = getattr(c, f.name)
+        kind = dict(action=argparse.BooleanOptionalAction) if isinstance(default, bool) else dict(type=type(default))
+        g.add_argument("--" + f.name.replace("_", "-"), default=None, help=f"(default {default})", **kind)
     p = Params()
     g = parser.add_argument_group("differentiable parameters")
     for f in dataclasses.fields(Params):

@@ -107,11 +107,17 @@ def preconditioned_cg(matvec, b, x0, inverse_diagonal, tol: float, maxiter: int)
     return x, SolveInfo(iterations=k, residual=residual)
 
 
+PRECONDITIONERS = ("jacobi", "none")
+
+
 def solve(
     operator: PoissonOperator, rhs: Float[Array, " n"], guess: Float[Array, " n"],
-    tol: float, maxiter: int,
+    tol: float, maxiter: int, preconditioner: str = "jacobi",
 ) -> tuple[Float[Array, " n"], SolveInfo]:
     """Solve ``A p = rhs`` by PCG warm-started from ``guess``; reverse-differentiable.
+
+    ``preconditioner``: ``"jacobi"`` (``M = diag(A)``, the default) or ``"none"`` (plain
+    CG, kept to measure what the preconditioner buys: ``benchmarks/profile.py``).
 
     The gradient is implicit (adjoint method): with ``lambda = A^{-1} p_bar`` (one more
     PCG solve, from zero, to the same relative tolerance), ``rhs_bar = lambda`` and
@@ -125,28 +131,32 @@ def solve(
     CG stopped with 0.1-0.2 % error in the gradient at any ``cg_tol``. Only reverse
     mode is defined here (``jax.grad``/``jax.vjp``, also under ``vmap``), not ``jax.jvp``.
     """
-    p, info = _solve(tol, maxiter, operator, rhs, guess)
+    if preconditioner not in PRECONDITIONERS:
+        raise ValueError(f"preconditioner must be one of {PRECONDITIONERS}, got {preconditioner!r}")
+    p, info = _solve((tol, maxiter, preconditioner), operator, rhs, guess)
     return p, info
 
 
-def _pcg(operator, rhs, guess, tol, maxiter):
-    return preconditioned_cg(operator, rhs, guess, 1.0 / operator.diagonal, tol, maxiter)
+def _pcg(operator, rhs, guess, settings):
+    tol, maxiter, preconditioner = settings
+    inverse_diagonal = 1.0 / operator.diagonal if preconditioner == "jacobi" else jnp.ones_like(operator.diagonal)
+    return preconditioned_cg(operator, rhs, guess, inverse_diagonal, tol, maxiter)
 
 
-@functools.partial(jax.custom_vjp, nondiff_argnums=(0, 1))
-def _solve(tol, maxiter, operator, rhs, guess):
-    return _pcg(operator, rhs, jnp.where(operator.unknown, guess, 0.0), tol, maxiter)
+@functools.partial(jax.custom_vjp, nondiff_argnums=(0,))
+def _solve(settings, operator, rhs, guess):
+    return _pcg(operator, rhs, jnp.where(operator.unknown, guess, 0.0), settings)
 
 
-def _solve_fwd(tol, maxiter, operator, rhs, guess):
-    p, info = _solve(tol, maxiter, operator, rhs, guess)
+def _solve_fwd(settings, operator, rhs, guess):
+    p, info = _solve(settings, operator, rhs, guess)
     return (p, info), (operator, p, guess)
 
 
-def _solve_bwd(tol, maxiter, residuals, cotangents):
+def _solve_bwd(settings, residuals, cotangents):
     operator, p, guess = residuals
     p_bar = cotangents[0]
-    adjoint, _ = _pcg(operator, p_bar, jnp.zeros_like(p_bar), tol, maxiter)  # A symmetric: A^T = A
+    adjoint, _ = _pcg(operator, p_bar, jnp.zeros_like(p_bar), settings)  # A symmetric: A^T = A
     float_part = lambda op: (op.coupling, op.diagonal)  # noqa: E731
 
     def apply(coupling, diagonal):

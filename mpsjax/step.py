@@ -320,7 +320,8 @@ class Model:
         shift = rho * params.compressibility / dt**2
         operator = pressure.assemble(ps.j, coefficient, unknown, shift)
         rhs = jnp.where(unknown, -source, 0.0)
-        p, solve_info = pressure.solve(operator, rhs, state.pressure, c.cg_tol, c.cg_maxiter)
+        guess = state.pressure if c.cg_warm_start else jnp.zeros_like(state.pressure)
+        p, solve_info = pressure.solve(operator, rhs, guess, c.cg_tol, c.cg_maxiter, c.cg_preconditioner)
         p = jnp.where(unknown, p, 0.0)
 
         # 5. corrector (with the clamped pressure)

@@ -38,3 +38,14 @@ def test_bad_option_is_a_clear_error(tmp_path):
     r = mpsjax("run", *ARGS, "--re-lap", "0.5", "--out", str(tmp_path / "x.h5"))
     assert r.returncode == 2
     assert "re_lap" in r.stderr
+
+
+def test_boolean_and_string_solver_options_reach_the_config(tmp_path):
+    import h5py
+
+    out = str(tmp_path / "c.h5")
+    r = mpsjax("run", *ARGS, "--out", out, "--no-cg-warm-start", "--cg-preconditioner", "none")
+    assert r.returncode == 0, r.stderr
+    with h5py.File(out, "r") as f:
+        config = json.loads(f.attrs["config"])
+    assert config["cg_warm_start"] is False and config["cg_preconditioner"] == "none"

@@ -121,6 +121,20 @@ def test_poisson_operator_is_symmetric_and_cg_matches_dense_solve():
     np.testing.assert_allclose(dense, dense.T, rtol=1e-12, atol=1e-6)
     assert np.linalg.eigvalsh(dense).min() > 0
     b = jnp.where(unknown, jnp.asarray(np.random.default_rng(0).normal(size=n)), 0.0)
-    x, info = pressure.solve(op, b, jnp.zeros(n), 1e-10, 500)
-    np.testing.assert_allclose(np.asarray(x), np.linalg.solve(dense, np.asarray(b)), rtol=1e-8, atol=1e-12)
-    assert float(info.residual) <= 1e-10
+    exact = np.linalg.solve(dense, np.asarray(b))
+    for preconditioner in pressure.PRECONDITIONERS:
+        x, info = pressure.solve(op, b, jnp.zeros(n), 1e-10, 500, preconditioner)
+        np.testing.assert_allclose(np.asarray(x), exact, rtol=1e-8, atol=1e-12)
+        assert float(info.residual) <= 1e-10
+
+
+def test_warm_start_from_the_solution_needs_no_iteration():
+    pos, pr, c, idx = lattice_pairs(n=9, jitter=0.1)
+    ref = kernels.lattice_reference("standard", 3.1 * L0, L0)
+    k = (4 / (ref.lam * ref.n0)) * pr.kernel("standard", 3.1 * L0)
+    unknown = jnp.asarray(np.linalg.norm(np.asarray(pos), axis=1) < 3.5 * L0)
+    op = pressure.assemble(pr.j, k, unknown, 7.0)
+    b = jnp.where(unknown, 1.0, 0.0)
+    x, cold = pressure.solve(op, b, jnp.zeros(pos.shape[0]), 1e-10, 500)
+    _, warm = pressure.solve(op, b, x, 1e-8, 500)
+    assert int(cold.iterations) > 3 and int(warm.iterations) == 0

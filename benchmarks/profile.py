@@ -1,0 +1,392 @@
+"""Where the time of one step goes, and what the solver knobs buy (issue 6).
+
+Writes ``benchmarks/results/profile.json``, ``profile.md`` (the tables) and
+``profile.png`` (time per step against particle count, by part). Sections, each a
+function below, each selectable with ``--only``:
+
+* ``breakdown``: the hydrostatic tank (mostly fluid, like a flume) at about 2.5k, 5k,
+  10k, 20k, 40k and 80k particles, MPS-HS-HL-ECS-GC-DS, float64, cg_tol 1e-8. From a
+  state a few steps after a hydrostatic start, each part is timed on its own, jitted,
+  as the median of repeated calls:
+
+  - ``step``: one whole step (``Model.step``);
+  - ``non_cg``: the same step with ``cg_maxiter = 1``, i.e. everything but the CG
+    iterations (neighbour checks, operators, PPE assembly, one PCG iteration);
+  - ``cg_per_iteration = (step - non_cg) / (iterations - 1)``;
+  - ``neighbour_check``: ``update`` when no rebuild is due (a displacement test);
+  - ``neighbour_rebuild``: ``update`` forced to rebuild (cell list + candidate sort).
+
+  A step calls ``update`` twice (at r^k and r*); rebuilds happen about every 5 steps
+  on the dam break (``core_dam_break.json``: 40 rebuilds in 200 steps). The exponent of
+  each part is fitted over particle count.
+* ``cg_variants``: the standing wave (dx 0.02 m, 1 s, cg_tol 1e-8) with the Jacobi
+  preconditioner or none, warm-started from the last pressure or from zero: CG iterations.
+* ``cg_tol``: the standing wave (dx 0.02 m, 2.5 s, MPS-HS-HL-ECS-GC-DS) at cg_tol 1e-4,
+  1e-6 and 1e-8: CG iterations, speed, rms_error_3T, and the largest difference of the
+  centre elevation from the 1e-8 run (in units of the amplitude a).
+* ``dtype``: the same run in float32 (cg_tol 1e-6, the tightest float32 can reach) and
+  float64 (1e-6 and 1e-8), 10 s: speed and energy retention.
+* ``skin``: the dam break at 2.5k particles, 200 steps, neighbour skin 0.25, 0.5, 1.0 l0:
+  ms per step, rebuilds, slots per particle.
+* ``format``: jax-md ``Dense`` against ``Sparse`` lists on the 10k tank: the list
+  rebuild and one pair sum (the particle number density) in each format.
+
+    python benchmarks/profile.py                 # everything, about 25 min on 2 cores
+    python benchmarks/profile.py --only breakdown --sizes 2.5k,5k
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+from speed_vs_error import machine_info  # noqa: E402
+from standing_wave import run_preset  # noqa: E402
+
+PRESET = "MPS-HS-HL-ECS-GC-DS"
+SIZES = {"2.5k": 2500, "5k": 5000, "10k": 10000, "20k": 20000, "40k": 40000, "80k": 80000}
+
+
+def _median_time(fn, *args, repeats: int) -> float:
+    import jax
+
+    jax.block_until_ready(fn(*args))  # compile
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def _tank(target: int):
+    """The hydrostatic tank (0.36 m wide, 0.48 m deep, aspect kept) with about
+    ``target`` particles in all (fluid, wall and dummy)."""
+    from mpsjax import scenes
+
+    dx = 0.012
+    for _ in range(6):  # fixed point: the particle count is ~ 1/dx^2 plus a wall term
+        scene = scenes.build("hydrostatic", dx=dx)
+        dx *= (scene.n / target) ** 0.5
+    return scenes.build("hydrostatic", dx=dx)
+
+
+def _warm_state(model, scene, params, nbrs, dt, steps: int):
+    """``steps`` steps from a hydrostatic pressure guess, so the CG warm start is typical."""
+    import jax
+    import jax.numpy as jnp
+
+    from mpsjax.operators import DUMMY
+
+    state = model.initial_state(scene)
+    top = scene.info["surface_height"]
+    guess = jnp.where(state.kind != DUMMY, scene.rho * scene.g * jnp.clip(top - state.position[:, 1], 0.0), 0.0)
+    state = type(state)(**{**{f: getattr(state, f) for f in state.__dataclass_fields__}, "pressure": guess})
+    step = jax.jit(model.step)
+    for _ in range(steps):
+        state, nbrs, info = step(state, nbrs, params, dt)
+    return state, nbrs, info
+
+
+def breakdown(sizes: list[str], repeats: int) -> list[dict]:
+    import jax
+    import jax.numpy as jnp
+
+    from mpsjax import Config, Params, Schemes
+    from mpsjax.step import Model
+
+    rows = []
+    for label in sizes:
+        scene = _tank(SIZES[label])
+        dt = scene.defaults["dt"]
+        config = Config(schemes=Schemes.parse(PRESET), dt=dt)
+        params = Params()
+        model = Model.build(scene, config)
+        nbrs = model.allocate(model.initial_state(scene))
+        state, nbrs, info = _warm_state(model, scene, params, nbrs, dt, steps=5)
+        iterations = int(info.cg_iterations)
+        one_iteration = Model.build(scene, config.replace(cg_maxiter=1))
+        t_step = _median_time(jax.jit(model.step), state, nbrs, params, dt, repeats=repeats)
+        t_non_cg = _median_time(jax.jit(one_iteration.step), state, nbrs, params, dt, repeats=repeats)
+        update = jax.jit(model.search.update)
+        t_check = _median_time(update, state.position, nbrs, repeats=repeats)
+        stale = nbrs.set(reference_position=nbrs.reference_position + 10.0 * scene.l0)
+        t_rebuild = _median_time(update, state.position, stale, repeats=repeats)
+        row = {
+            "size": label, "particles": scene.n, "fluid_particles": scene.n_fluid, "dx": scene.l0,
+            "slots_per_particle": int(nbrs.idx.shape[1]), "cg_iterations": iterations,
+            "step_s": t_step, "non_cg_s": t_non_cg,
+            "cg_s": t_step - t_non_cg, "cg_per_iteration_s": (t_step - t_non_cg) / max(iterations - 1, 1),
+            "neighbour_check_s": t_check, "neighbour_rebuild_s": t_rebuild,
+            "particle_steps_per_second": scene.n / t_step,
+        }
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+        del model, one_iteration, state, nbrs
+        jax.clear_caches()
+    return rows
+
+
+def fit_exponents(rows: list[dict]) -> dict:
+    n = np.log([r["particles"] for r in rows])
+    out = {}
+    for key in ("step_s", "non_cg_s", "cg_s", "cg_per_iteration_s", "cg_iterations", "neighbour_rebuild_s"):
+        y = np.log([max(r[key], 1e-12) for r in rows])
+        out[key] = float(np.polyfit(n, y, 1)[0]) if len(rows) > 1 else None
+    return out
+
+
+def _standing_wave(tag: str, t_end: float, extra: list[str], runs_dir: str) -> dict:
+    import h5py
+
+    from mpsjax import report
+
+    path = os.path.join(runs_dir, f"profile_{tag}.h5")
+    proc = run_preset(PRESET, 0.02, t_end, path, extra=extra)
+    if proc.returncode:
+        return {"tag": tag, "error": (proc.stderr.strip().splitlines() or [""])[-1]}
+    m = report.report(path)
+    with h5py.File(path, "r") as f:
+        solver = dict(f["solver"].attrs)
+        series = f["probes/time"][()], f["probes/elevation_x0.500"][()]
+    run_s = float(solver["wall_time_s"]) - float(solver["compile_time_s"])
+    row = {"tag": tag, "options": " ".join(extra), "t_end": t_end, "particles": m["particles"], "steps": m["steps"],
+           "run_time_s": run_s, "compile_time_s": float(solver["compile_time_s"]),
+           "particle_steps_per_second": m["particles"] * m["steps"] / run_s,
+           "cg_iterations_mean": m["cg_iterations_mean"], "cg_iterations_max": m["cg_iterations_max"],
+           "rms_error_3T": m["rms_error_3T"], "energy_retention": m["energy_retention"],
+           "energy_retention_profile": m["energy_retention_profile"],
+           "_time": series[0], "_centre": series[1]}
+    print(json.dumps({k: v for k, v in row.items() if not k.startswith("_")}), flush=True)
+    return row
+
+
+def _difference(row: dict, reference: dict, amplitude: float = 0.05) -> float:
+    """max |eta - eta_ref| / a, the reference interpolated onto this run's times."""
+    ref = np.interp(row["_time"], reference["_time"], reference["_centre"])
+    return float(np.max(np.abs(row["_centre"] - ref)) / amplitude)
+
+
+def cg_tolerance(runs_dir: str, t_end: float = 2.5) -> list[dict]:
+    rows = [_standing_wave(f"cg_tol_{tol:g}", t_end, ["--cg-tol", f"{tol:g}"], runs_dir) for tol in (1e-8, 1e-6, 1e-4)]
+    for r in rows:
+        if "error" not in r:
+            r["centre_difference_from_1e-8_over_a"] = _difference(r, rows[0])
+    return rows
+
+
+def cg_variants(runs_dir: str, t_end: float = 1.0) -> list[dict]:
+    """What the warm start and the Jacobi preconditioner buy (iterations at cg_tol 1e-8)."""
+    rows = []
+    for pre in ("jacobi", "none"):
+        for start in ("warm", "cold"):
+            flag = "--cg-warm-start" if start == "warm" else "--no-cg-warm-start"
+            rows.append(_standing_wave(f"cg_{pre}_{start}", t_end, ["--cg-preconditioner", pre, flag], runs_dir))
+    return rows
+
+
+def dtype(runs_dir: str, t_end: float = 10.0) -> list[dict]:
+    rows = [_standing_wave(tag, t_end, extra, runs_dir) for tag, extra in (
+        ("float64_1e-8", ["--dtype", "float64", "--cg-tol", "1e-8"]),
+        ("float64_1e-6", ["--dtype", "float64", "--cg-tol", "1e-6"]),
+        ("float32_1e-6", ["--dtype", "float32", "--cg-tol", "1e-6"]))]
+    for r in rows:
+        if "error" not in r:
+            r["centre_difference_from_float64_over_a"] = _difference(r, rows[0])
+    return rows
+
+
+def skin(steps: int = 200) -> list[dict]:
+    from mpsjax import Config, Schemes, scenes, simulate
+
+    scene = scenes.build("dam-break", dx=0.0073)
+    dt = scene.defaults["dt"]
+    rows = []
+    for s in (0.25, 0.5, 1.0):
+        config = Config(dt=dt, t_end=dt * steps, output_every=dt * steps, schemes=Schemes.parse(PRESET), skin=s)
+        simulate(scene, config.replace(t_end=2 * dt, output_every=2 * dt), progress=False)  # compile
+        run = simulate(scene, config, progress=False)
+        n_steps = len(run.steps["dt"])
+        row = {"skin_over_l0": s, "particles": scene.n, "steps": n_steps,
+               "ms_per_step": 1e3 * run.stats["run_time_s"] / n_steps,
+               "neighbour_rebuilds": int(run.steps["rebuilds"].sum()), "slots_per_particle": run.stats["capacity"],
+               "cg_iterations_mean": float(run.steps["cg_iterations"].mean())}
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    return rows
+
+
+def neighbour_format(repeats: int) -> list[dict]:
+    import jax
+    import jax.numpy as jnp
+    from jax_md import partition, space
+
+    from mpsjax import kernels
+
+    scene = _tank(SIZES["10k"])
+    re = 2.1 * scene.l0
+    position = jnp.asarray(scene.position) - jnp.asarray(scene.domain_lo) + 3.2 * scene.l0
+    box = jnp.asarray(scene.domain_hi) - jnp.asarray(scene.domain_lo) + 6.4 * scene.l0
+    displacement, _ = space.free()
+    rows = []
+    for name, fmt in (("Dense", partition.Dense), ("Sparse", partition.Sparse)):
+        fns = partition.neighbor_list(displacement, box, 3.1 * scene.l0, dr_threshold=0.5 * scene.l0,
+                                      capacity_multiplier=1.5, format=fmt)
+        nbrs = fns.allocate(position)
+        stale = nbrs.set(reference_position=nbrs.reference_position + 10.0 * scene.l0)
+        t_rebuild = _median_time(jax.jit(fns.update), position, stale, repeats=repeats)
+        n = position.shape[0]
+
+        if fmt is partition.Dense:
+            def density(pos, idx):
+                rij = pos[jnp.minimum(idx, n - 1)] - pos[:, None, :]
+                r = jnp.sqrt(jnp.sum(rij**2, -1) + 1e-30)
+                inside = (idx < n) & (r < re) & (r > 0)
+                return jnp.sum(jnp.where(inside, kernels.weight("standard", jnp.where(inside, r, re), re), 0.0), 1)
+        else:
+            def density(pos, idx):
+                i, j = idx
+                rij = pos[jnp.minimum(j, n - 1)] - pos[jnp.minimum(i, n - 1)]
+                r = jnp.sqrt(jnp.sum(rij**2, -1) + 1e-30)
+                inside = (i < n) & (r < re) & (r > 0)
+                w = jnp.where(inside, kernels.weight("standard", jnp.where(inside, r, re), re), 0.0)
+                return jax.ops.segment_sum(w, jnp.minimum(i, n - 1), n)
+        t_density = _median_time(jax.jit(density), position, nbrs.idx, repeats=repeats)
+        value = np.asarray(jax.jit(density)(position, nbrs.idx))
+        rows.append({"format": name, "particles": n, "slots": int(np.prod(nbrs.idx.shape[-1:]) if name == "Sparse"
+                                                                    else nbrs.idx.shape[1]),
+                     "rebuild_s": t_rebuild, "number_density_s": t_density, "_value": value})
+        print(json.dumps({k: v for k, v in rows[-1].items() if not k.startswith("_")}), flush=True)
+    rows[1]["max_difference_from_dense"] = float(np.max(np.abs(rows[1]["_value"] - rows[0]["_value"])))
+    return rows
+
+
+def write_markdown(results: dict, path: str) -> None:
+    m = results["machine"]
+    lines = [f"# Profile of one step ({m['cpu']}, {m['cpus']} cores, {results['device']}, jax {m['jax']})", "",
+             "Written by `python benchmarks/profile.py`; numbers in `profile.json`.", ""]
+    if "breakdown" in results:
+        lines += ["## Where one step's time goes (hydrostatic tank, MPS-HS-HL-ECS-GC-DS, float64, cg_tol 1e-8)", "",
+                  "| particles | slots | CG its | step ms | non-CG ms | CG ms (share) | ms / CG it | nbr check ms | "
+                  "nbr rebuild ms | particle-steps/s |", "|---|---|---|---|---|---|---|---|---|---|"]
+        for r in results["breakdown"]:
+            lines.append(
+                f"| {r['particles']:,} | {r['slots_per_particle']} | {r['cg_iterations']} | {1e3 * r['step_s']:.1f} | "
+                f"{1e3 * r['non_cg_s']:.1f} | {1e3 * r['cg_s']:.1f} ({r['cg_s'] / r['step_s']:.0%}) | "
+                f"{1e3 * r['cg_per_iteration_s']:.3f} | {1e3 * r['neighbour_check_s']:.2f} | "
+                f"{1e3 * r['neighbour_rebuild_s']:.1f} | {r['particle_steps_per_second']:.3g} |")
+        e = results["exponents"]
+        lines += ["", "Fitted exponents (time ~ N^k): " + ", ".join(
+            f"{k} {v:.2f}" for k, v in e.items() if v is not None), ""]
+    if "cg_variants" in results:
+        lines += ["## Preconditioner and warm start (standing wave, dx 0.02 m, 1 s, cg_tol 1e-8)", "",
+                  "| run | CG its mean / max | particle-steps/s |", "|---|---|---|"]
+        lines += [f"| {r['tag']} | " + (f"failed: {r['error']} | |" if "error" in r else
+                  f"{r['cg_iterations_mean']:.1f} / {r['cg_iterations_max']} | {r['particle_steps_per_second']:.3g} |")
+                  for r in results["cg_variants"]]
+        lines.append("")
+    for key, title, extra in (("cg_tol", "CG tolerance (standing wave, dx 0.02 m, 2.5 s)",
+                               "centre_difference_from_1e-8_over_a"),
+                              ("dtype", "float32 against float64 (standing wave, dx 0.02 m, 10 s)",
+                               "centre_difference_from_float64_over_a")):
+        if key not in results:
+            continue
+        lines += [f"## {title}", "", "| run | CG its mean / max | particle-steps/s | rms_error_3T | "
+                  "E_w/E_w0 | E_w/E_w0 (profile) | max diff of centre eta / a |", "|---|---|---|---|---|---|---|"]
+        for r in results[key]:
+            if "error" in r:
+                lines.append(f"| {r['tag']} | failed: {r['error']} | | | | | |")
+                continue
+            lines.append(f"| {r['tag']} | {r['cg_iterations_mean']:.1f} / {r['cg_iterations_max']} | "
+                         f"{r['particle_steps_per_second']:.3g} | {r['rms_error_3T']:.4f} | {r['energy_retention']:.4f} | "
+                         f"{r['energy_retention_profile']:.4f} | {r.get(extra, 0.0):.2e} |")
+        lines.append("")
+    if "skin" in results:
+        lines += ["## Neighbour skin (dam break, 2,464 particles, 200 steps)", "",
+                  "| skin / l0 | ms per step | rebuilds | slots | CG its |", "|---|---|---|---|---|"]
+        lines += [f"| {r['skin_over_l0']} | {r['ms_per_step']:.1f} | {r['neighbour_rebuilds']} | "
+                  f"{r['slots_per_particle']} | {r['cg_iterations_mean']:.1f} |" for r in results["skin"]]
+        lines.append("")
+    if "format" in results:
+        lines += ["## jax-md list format (10k tank, cutoff 3.1 l0)", "",
+                  "| format | slots | rebuild ms | number density ms |", "|---|---|---|---|"]
+        lines += [f"| {r['format']} | {r['slots']:,} | {1e3 * r['rebuild_s']:.1f} | {1e3 * r['number_density_s']:.2f} |"
+                  for r in results["format"]]
+        lines.append("")
+    with open(path, "w") as f:
+        f.write("\n".join(lines))
+
+
+def plot(rows: list[dict], path: str, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = [r["particles"] for r in rows]
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for key, label in (("step_s", "whole step"), ("cg_s", "CG iterations"), ("non_cg_s", "everything else"),
+                       ("neighbour_rebuild_s", "one neighbour rebuild")):
+        ax.loglog(n, [1e3 * r[key] for r in rows], "o-", label=label)
+    ax.loglog(n, [1e3 * rows[0]["step_s"] * (x / n[0]) for x in n], "k:", lw=1, label="~ N")
+    ax.set_xlabel("particles")
+    ax.set_ylabel("ms")
+    ax.set_title(title, fontsize=9)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--only", default="breakdown,cg_variants,cg_tol,dtype,skin,format")
+    ap.add_argument("--sizes", default=",".join(SIZES))
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--out", default=os.path.join(HERE, "results", "profile.json"))
+    ap.add_argument("--runs-dir", default=os.path.join(HERE, "results", "runs"))
+    args = ap.parse_args()
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    os.makedirs(args.runs_dir, exist_ok=True)
+    machine, device = machine_info()
+    results = {"machine": machine, "device": device}
+    if os.path.exists(args.out):  # sections not re-run are kept
+        with open(args.out) as f:
+            results = {**json.load(f), "machine": machine, "device": device}
+    only = args.only.split(",")
+
+    def save():
+        clean = {k: ([{a: b for a, b in r.items() if not a.startswith("_")} for r in v] if isinstance(v, list) else v)
+                 for k, v in results.items()}
+        with open(args.out, "w") as f:
+            json.dump(clean, f, indent=1)
+        write_markdown(clean, os.path.splitext(args.out)[0] + ".md")
+
+    if "breakdown" in only:
+        results["breakdown"] = breakdown(args.sizes.split(","), args.repeats)
+        results["exponents"] = fit_exponents(results["breakdown"])
+        plot(results["breakdown"], os.path.splitext(args.out)[0] + ".png",
+             f"one step, hydrostatic tank, {PRESET}, float64, {machine['cpu']} ({machine['cpus']} cores)")
+        save()
+    for name, fn in (("cg_variants", lambda: cg_variants(args.runs_dir)), ("cg_tol", lambda: cg_tolerance(args.runs_dir)), ("dtype", lambda: dtype(args.runs_dir)),
+                     ("skin", skin), ("format", lambda: neighbour_format(args.repeats))):
+        if name in only:
+            results[name] = fn()
+            save()
+    print("wrote", args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
