@@ -4,7 +4,8 @@ Runs each size in its own process (so peak memory is per size), a fixed number o
 steps after compilation, and writes benchmarks/results/core_dam_break.json:
 particle-steps per second, ms per step, CG iterations per step, compile time, peak RSS.
 
-    python benchmarks/core_dam_break.py            # all sizes
+    python benchmarks/core_dam_break.py            # all sizes (results/core_dam_break.json)
+    python benchmarks/core_dam_break.py --preconditioner jacobi --out benchmarks/results/core_dam_break_jacobi.json
     python benchmarks/core_dam_break.py --dx 0.0073 --steps 100 --one   # one size, prints JSON
 """
 
@@ -23,7 +24,7 @@ SIZES = {"2.5k": 0.0073, "10k": 0.0029, "40k": 0.00122}
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
-def one(dx: float, steps: int, schemes: str, dtype: str) -> dict:
+def one(dx: float, steps: int, schemes: str, dtype: str, preconditioner: str) -> dict:
     import jax
 
     import mpsjax
@@ -32,7 +33,7 @@ def one(dx: float, steps: int, schemes: str, dtype: str) -> dict:
     scene = scenes.build("dam-break", dx=dx)
     dt = scene.defaults["dt"]
     warm = Config(dt=dt, t_end=dt * 2, output_every=dt * 2, schemes=Schemes.parse(schemes), dtype=dtype,
-                  cg_tol=1e-8 if dtype == "float64" else 1e-6)
+                  cg_tol=1e-8 if dtype == "float64" else 1e-6, cg_preconditioner=preconditioner)
     run0 = simulate(scene, warm, progress=False)  # compile (measured) + 2 steps
     cfg = warm.replace(t_end=dt * steps, output_every=dt * steps)
     t0 = time.perf_counter()
@@ -42,6 +43,7 @@ def one(dx: float, steps: int, schemes: str, dtype: str) -> dict:
     n_steps = len(s["dt"])
     return {
         "dx": dx, "particles": scene.n, "fluid_particles": scene.n_fluid, "schemes": schemes, "dtype": dtype,
+        "preconditioner": preconditioner,
         "steps": n_steps, "simulated_time_s": float(s["time"][-1]),
         "wall_time_s": wall, "run_time_s": run.stats["run_time_s"],
         "compile_time_s": run0.stats["compile_time_s"],
@@ -60,12 +62,13 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--schemes", default="MPS-HS-HL-ECS-GC-DS")
     ap.add_argument("--dtype", default="float64")
+    ap.add_argument("--preconditioner", default="multigrid", help="CG preconditioner (multigrid | jacobi | none)")
     ap.add_argument("--one", action="store_true")
     ap.add_argument("--plot-only", action="store_true", help="redraw the PNG from the JSON")
     ap.add_argument("--out", default=os.path.join(HERE, "results", "core_dam_break.json"))
     args = ap.parse_args()
     if args.one:
-        print(json.dumps(one(args.dx, args.steps, args.schemes, args.dtype)))
+        print(json.dumps(one(args.dx, args.steps, args.schemes, args.dtype, args.preconditioner)))
         return
     if args.plot_only:
         plot(args.out)
@@ -73,7 +76,7 @@ def main() -> None:
     runs = []
     for label, dx in SIZES.items():
         cmd = [sys.executable, __file__, "--one", "--dx", str(dx), "--steps", str(args.steps),
-               "--schemes", args.schemes, "--dtype", args.dtype]
+               "--schemes", args.schemes, "--dtype", args.dtype, "--preconditioner", args.preconditioner]
         out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout.strip().splitlines()[-1]
         r = json.loads(out)
         r["size"] = label
@@ -112,7 +115,8 @@ def plot(path: str) -> None:
     ax[1].semilogx(n, cg, "s-")
     ax[1].set_xlabel("particles")
     ax[1].set_ylabel("CG iterations per step (tol 1e-8)")
-    fig.suptitle("dam break, MPS-HS-HL-ECS-GC-DS, CPU (2-core Xeon), float64")
+    fig.suptitle(f"dam break, {runs[0]['schemes']}, CPU (2-core Xeon), {runs[0]['dtype']}, "
+                 f"{runs[0].get('preconditioner', 'jacobi')} preconditioner")
     fig.tight_layout()
     fig.savefig(os.path.splitext(path)[0] + ".png", dpi=100)
 

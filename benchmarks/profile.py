@@ -4,8 +4,9 @@ Writes ``benchmarks/results/profile.json``, ``profile.md`` (the tables) and
 ``profile.png`` (time per step against particle count, by part). Sections, each a
 function below, each selectable with ``--only``:
 
-* ``breakdown``: the hydrostatic tank (mostly fluid, like a flume) at about 2.5k, 5k,
-  10k, 20k, 40k and 80k particles, MPS-HS-HL-ECS-GC-DS, float64, cg_tol 1e-8. From a
+* ``breakdown_multigrid``, ``breakdown_jacobi``: the hydrostatic tank (mostly fluid, like
+  a flume) at about 2.5k, 5k, 10k, 20k, 40k and 80k particles, MPS-HS-HL-ECS-GC-DS,
+  float64, cg_tol 1e-8, with each CG preconditioner. From a
   state a few steps after a hydrostatic start, each part is timed on its own, jitted,
   as the median of repeated calls:
 
@@ -19,9 +20,10 @@ function below, each selectable with ``--only``:
   A step calls ``update`` twice (at r^k and r*); rebuilds happen about every 5 steps
   on the dam break (``core_dam_break.json``: 40 rebuilds in 200 steps). The exponent of
   each part is fitted over particle count.
-* ``cg_variants``: the standing wave (dx 0.02 m, 1 s, cg_tol 1e-8) with the Jacobi
-  preconditioner or none, warm-started from the last pressure or from zero: CG iterations.
-* ``cg_tol``: the standing wave (dx 0.02 m, 2.5 s, MPS-HS-HL-ECS-GC-DS) at cg_tol 1e-4,
+* ``cg_variants``: the standing wave (dx 0.02 m, 1 s, cg_tol 1e-8) with the multigrid,
+  Jacobi or no preconditioner, warm-started from the last pressure or from zero.
+* ``cg_tol``: the standing wave (dx 0.02 m, 2.5 s, MPS-HS-HL-ECS-GC-DS, default
+  preconditioner) at cg_tol 1e-4,
   1e-6 and 1e-8: CG iterations, speed, rms_error_3T, and the largest difference of the
   centre elevation from the 1e-8 run (in units of the amplitude a).
 * ``dtype``: the same run in float32 (cg_tol 1e-6, the tightest float32 can reach) and
@@ -31,8 +33,8 @@ function below, each selectable with ``--only``:
 * ``format``: jax-md ``Dense`` against ``Sparse`` lists on the 10k tank: the list
   rebuild and one pair sum (the particle number density) in each format.
 
-    python benchmarks/profile.py                 # everything, about 25 min on 2 cores
-    python benchmarks/profile.py --only breakdown --sizes 2.5k,5k
+    python benchmarks/profile.py                 # everything, about 35 min on 2 cores
+    python benchmarks/profile.py --only breakdown_multigrid --sizes 2.5k,5k
 """
 
 from __future__ import annotations
@@ -96,7 +98,7 @@ def _warm_state(model, scene, params, nbrs, dt, steps: int):
     return state, nbrs, info
 
 
-def breakdown(sizes: list[str], repeats: int) -> list[dict]:
+def breakdown(sizes: list[str], repeats: int, preconditioner: str) -> list[dict]:
     import jax
     import jax.numpy as jnp
 
@@ -107,7 +109,7 @@ def breakdown(sizes: list[str], repeats: int) -> list[dict]:
     for label in sizes:
         scene = _tank(SIZES[label])
         dt = scene.defaults["dt"]
-        config = Config(schemes=Schemes.parse(PRESET), dt=dt)
+        config = Config(schemes=Schemes.parse(PRESET), dt=dt, cg_preconditioner=preconditioner)
         params = Params()
         model = Model.build(scene, config)
         nbrs = model.allocate(model.initial_state(scene))
@@ -121,7 +123,7 @@ def breakdown(sizes: list[str], repeats: int) -> list[dict]:
         stale = nbrs.set(reference_position=nbrs.reference_position + 10.0 * scene.l0)
         t_rebuild = _median_time(update, state.position, stale, repeats=repeats)
         row = {
-            "size": label, "particles": scene.n, "fluid_particles": scene.n_fluid, "dx": scene.l0,
+            "size": label, "preconditioner": preconditioner, "particles": scene.n, "fluid_particles": scene.n_fluid, "dx": scene.l0,
             "slots_per_particle": int(nbrs.idx.shape[1]), "cg_iterations": iterations,
             "step_s": t_step, "non_cg_s": t_non_cg,
             "cg_s": t_step - t_non_cg, "cg_per_iteration_s": (t_step - t_non_cg) / max(iterations - 1, 1),
@@ -186,7 +188,7 @@ def cg_tolerance(runs_dir: str, t_end: float = 2.5) -> list[dict]:
 def cg_variants(runs_dir: str, t_end: float = 1.0) -> list[dict]:
     """What the warm start and the Jacobi preconditioner buy (iterations at cg_tol 1e-8)."""
     rows = []
-    for pre in ("jacobi", "none"):
+    for pre in ("multigrid", "jacobi", "none"):
         for start in ("warm", "cold"):
             flag = "--cg-warm-start" if start == "warm" else "--no-cg-warm-start"
             rows.append(_standing_wave(f"cg_{pre}_{start}", t_end, ["--cg-preconditioner", pre, flag], runs_dir))
@@ -273,21 +275,25 @@ def write_markdown(results: dict, path: str) -> None:
     m = results["machine"]
     lines = [f"# Profile of one step ({m['cpu']}, {m['cpus']} cores, {results['device']}, jax {m['jax']})", "",
              "Written by `python benchmarks/profile.py`; numbers in `profile.json`.", ""]
-    if "breakdown" in results:
-        lines += ["## Where one step's time goes (hydrostatic tank, MPS-HS-HL-ECS-GC-DS, float64, cg_tol 1e-8)", "",
+    for pre in ("multigrid", "jacobi"):
+        key = f"breakdown_{pre}"
+        if key not in results:
+            continue
+        lines += [f"## Where one step's time goes: {pre} preconditioner (hydrostatic tank, {PRESET}, float64, "
+                  "cg_tol 1e-8)", "",
                   "| particles | slots | CG its | step ms | non-CG ms | CG ms (share) | ms / CG it | nbr check ms | "
                   "nbr rebuild ms | particle-steps/s |", "|---|---|---|---|---|---|---|---|---|---|"]
-        for r in results["breakdown"]:
+        for r in results[key]:
             lines.append(
                 f"| {r['particles']:,} | {r['slots_per_particle']} | {r['cg_iterations']} | {1e3 * r['step_s']:.1f} | "
                 f"{1e3 * r['non_cg_s']:.1f} | {1e3 * r['cg_s']:.1f} ({r['cg_s'] / r['step_s']:.0%}) | "
                 f"{1e3 * r['cg_per_iteration_s']:.3f} | {1e3 * r['neighbour_check_s']:.2f} | "
                 f"{1e3 * r['neighbour_rebuild_s']:.1f} | {r['particle_steps_per_second']:.3g} |")
-        e = results["exponents"]
+        e = results[f"exponents_{pre}"]
         lines += ["", "Fitted exponents (time ~ N^k): " + ", ".join(
             f"{k} {v:.2f}" for k, v in e.items() if v is not None), ""]
     if "cg_variants" in results:
-        lines += ["## Preconditioner and warm start (standing wave, dx 0.02 m, 1 s, cg_tol 1e-8)", "",
+        lines += ["## Preconditioner and warm start (standing wave, dx 0.02 m, 1,754 particles, 1 s, cg_tol 1e-8)", "",
                   "| run | CG its mean / max | particle-steps/s |", "|---|---|---|"]
         lines += [f"| {r['tag']} | " + (f"failed: {r['error']} | |" if "error" in r else
                   f"{r['cg_iterations_mean']:.1f} / {r['cg_iterations_max']} | {r['particle_steps_per_second']:.3g} |")
@@ -317,7 +323,7 @@ def write_markdown(results: dict, path: str) -> None:
         lines.append("")
     if "format" in results:
         lines += ["## jax-md list format (10k tank, cutoff 3.1 l0)", "",
-                  "| format | slots | rebuild ms | number density ms |", "|---|---|---|---|"]
+                  "| format | capacity (slots per particle / pairs) | rebuild ms | number density ms |", "|---|---|---|---|"]
         lines += [f"| {r['format']} | {r['slots']:,} | {1e3 * r['rebuild_s']:.1f} | {1e3 * r['number_density_s']:.2f} |"
                   for r in results["format"]]
         lines.append("")
@@ -325,23 +331,29 @@ def write_markdown(results: dict, path: str) -> None:
         f.write("\n".join(lines))
 
 
-def plot(rows: list[dict], path: str, title: str) -> None:
+def plot(results: dict, path: str, title: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    n = [r["particles"] for r in rows]
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    for key, label in (("step_s", "whole step"), ("cg_s", "CG iterations"), ("non_cg_s", "everything else"),
-                       ("neighbour_rebuild_s", "one neighbour rebuild")):
-        ax.loglog(n, [1e3 * r[key] for r in rows], "o-", label=label)
-    ax.loglog(n, [1e3 * rows[0]["step_s"] * (x / n[0]) for x in n], "k:", lw=1, label="~ N")
+    fig, ax = plt.subplots(figsize=(7.5, 5))
+    for pre, style in (("jacobi", "--"), ("multigrid", "-")):
+        rows = results.get(f"breakdown_{pre}")
+        if not rows:
+            continue
+        n = [r["particles"] for r in rows]
+        for (key, label), colour in zip((("step_s", "whole step"), ("cg_s", "CG iterations"),
+                                         ("non_cg_s", "everything else")), ("C0", "C1", "C2")):
+            ax.loglog(n, [1e3 * r[key] for r in rows], "o" + style, color=colour, label=f"{label} ({pre})")
+    first = (results.get("breakdown_multigrid") or results["breakdown_jacobi"])[0]
+    xs = [r["particles"] for r in (results.get("breakdown_multigrid") or results["breakdown_jacobi"])]
+    ax.loglog(xs, [1e3 * first["step_s"] * (x / xs[0]) for x in xs], "k:", lw=1, label="~ N")
     ax.set_xlabel("particles")
     ax.set_ylabel("ms")
     ax.set_title(title, fontsize=9)
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -349,7 +361,7 @@ def plot(rows: list[dict], path: str, title: str) -> None:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--only", default="breakdown,cg_variants,cg_tol,dtype,skin,format")
+    ap.add_argument("--only", default="breakdown_multigrid,breakdown_jacobi,cg_variants,cg_tol,dtype,skin,format")
     ap.add_argument("--sizes", default=",".join(SIZES))
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--out", default=os.path.join(HERE, "results", "profile.json"))
@@ -373,12 +385,13 @@ def main() -> int:
             json.dump(clean, f, indent=1)
         write_markdown(clean, os.path.splitext(args.out)[0] + ".md")
 
-    if "breakdown" in only:
-        results["breakdown"] = breakdown(args.sizes.split(","), args.repeats)
-        results["exponents"] = fit_exponents(results["breakdown"])
-        plot(results["breakdown"], os.path.splitext(args.out)[0] + ".png",
-             f"one step, hydrostatic tank, {PRESET}, float64, {machine['cpu']} ({machine['cpus']} cores)")
-        save()
+    for pre in ("multigrid", "jacobi"):
+        if f"breakdown_{pre}" in only:
+            results[f"breakdown_{pre}"] = breakdown(args.sizes.split(","), args.repeats, pre)
+            results[f"exponents_{pre}"] = fit_exponents(results[f"breakdown_{pre}"])
+            plot(results, os.path.splitext(args.out)[0] + ".png",
+                 f"one step, hydrostatic tank, {PRESET}, float64, {machine['cpu']} ({machine['cpus']} cores)")
+            save()
     for name, fn in (("cg_variants", lambda: cg_variants(args.runs_dir)), ("cg_tol", lambda: cg_tolerance(args.runs_dir)), ("dtype", lambda: dtype(args.runs_dir)),
                      ("skin", skin), ("format", lambda: neighbour_format(args.repeats))):
         if name in only:

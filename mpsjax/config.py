@@ -202,7 +202,8 @@ class Config:
         surface_count_beta: ... and the neighbour count ``N < beta_N N0`` (polymps).
         cg_tol: relative residual ``||b - A p|| / ||b||`` at which CG stops.
         cg_maxiter: CG iterations before the step is reported as non-converged.
-        cg_preconditioner: ``"jacobi"`` (default) or ``"none"`` (plain CG; for measurement).
+        cg_preconditioner: ``"multigrid"`` (default: a V-cycle of :mod:`mpsjax.multigrid`),
+            ``"jacobi"`` (diagonal) or ``"none"`` (plain CG; for measurement).
         cg_warm_start: start CG from the previous step's pressure (default) or from zero.
         collision_distance: the collision model acts on approaching pairs closer than
             this (ratio of l0).
@@ -234,7 +235,7 @@ class Config:
     surface_count_beta: float = 0.85
     cg_tol: float = 1e-8
     cg_maxiter: int = 1000
-    cg_preconditioner: str = "jacobi"
+    cg_preconditioner: str = "multigrid"
     cg_warm_start: bool = True
     collision_distance: float = 0.5
     restitution: float = 0.2
@@ -265,8 +266,8 @@ class Config:
                f"must be in (0, 1], got {self.surface_count_beta}")
         _check(0 < self.cg_tol < 1, "cg_tol", f"must be in (0, 1), got {self.cg_tol}")
         _check(self.cg_maxiter >= 1, "cg_maxiter", f"must be >= 1, got {self.cg_maxiter}")
-        _check(self.cg_preconditioner in ("jacobi", "none"), "cg_preconditioner",
-               f"must be 'jacobi' or 'none', got {self.cg_preconditioner!r}")
+        _check(self.cg_preconditioner in ("jacobi", "multigrid", "none"), "cg_preconditioner",
+               f"must be 'jacobi', 'multigrid' or 'none', got {self.cg_preconditioner!r}")
         _check(0 < self.collision_distance < 1, "collision_distance",
                f"must be in (0, 1) l0, got {self.collision_distance}")
         _check(0 <= self.restitution <= 1, "restitution", f"must be in [0, 1], got {self.restitution}")

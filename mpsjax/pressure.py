@@ -11,9 +11,11 @@ i.e. ``-(L[p] - rho alpha p / dt^2) = -S`` with the Laplacian ``L[p]_i = sum_j K
 eliminated: they add to the diagonal only. Rows of particles that are not unknowns
 (surface, dummy) are the identity with a zero right-hand side. The operator is then
 symmetric (``K_ij = K_ji``) and positive definite (diagonally dominant; strictly so when
-``alpha > 0`` or a Dirichlet neighbour exists), so CG applies; an unpreconditioned CG is
-known to stall on this problem, so a Jacobi preconditioner is used, warm-started from
-the previous pressure.
+``alpha > 0`` or a Dirichlet neighbour exists), so CG applies, warm-started from the
+previous pressure. Preconditioners: the aggregation multigrid V-cycle of
+:mod:`mpsjax.multigrid` (default), Jacobi, or none. Measured on the hydrostatic tank
+(``benchmarks/results/profile.md``): Jacobi-PCG takes ~N^0.5 iterations (98 at 2.5k
+particles, 588 at 80k) and so costs ~N^1.5; the V-cycle takes 18 at 2.5k and 37 at 40k.
 
 Differentiation is implicit (:func:`solve`): the adjoint is a second CG solve of the
 same (symmetric) system, from zero, accurate to the same relative tolerance.
@@ -73,8 +75,9 @@ class SolveInfo(eqx.Module):
     residual: Float[Array, ""]  # relative: ||b - A x|| / ||b||
 
 
-def preconditioned_cg(matvec, b, x0, inverse_diagonal, tol: float, maxiter: int):
-    """Jacobi-preconditioned conjugate gradients, stopping at ``||r|| <= tol ||b||``.
+def preconditioned_cg(matvec, b, x0, precondition, tol: float, maxiter: int):
+    """Preconditioned conjugate gradients (``z = precondition(r)``, a fixed SPD map),
+    stopping at ``||r|| <= tol ||b||``.
 
     Written with ``lax.while_loop`` so that the iteration count and the residual are
     returned (``jax.scipy.sparse.linalg.cg`` returns neither).
@@ -84,7 +87,7 @@ def preconditioned_cg(matvec, b, x0, inverse_diagonal, tol: float, maxiter: int)
     threshold = tol * jnp.maximum(b_norm, tiny)
 
     r0 = b - matvec(x0)
-    z0 = inverse_diagonal * r0
+    z0 = precondition(r0)
     init = (x0, r0, z0, jnp.vdot(r0, z0), jnp.asarray(0, jnp.int32))
 
     def cond(carry):
@@ -97,7 +100,7 @@ def preconditioned_cg(matvec, b, x0, inverse_diagonal, tol: float, maxiter: int)
         step = rz / jnp.vdot(d, Ad)
         x = x + step * d
         r = r - step * Ad
-        z = inverse_diagonal * r
+        z = precondition(r)
         rz_new = jnp.vdot(r, z)
         d = z + (rz_new / rz) * d
         return x, r, d, rz_new, k + 1
@@ -107,22 +110,24 @@ def preconditioned_cg(matvec, b, x0, inverse_diagonal, tol: float, maxiter: int)
     return x, SolveInfo(iterations=k, residual=residual)
 
 
-PRECONDITIONERS = ("jacobi", "none")
+PRECONDITIONERS = ("jacobi", "multigrid", "none")
 
 
 def solve(
     operator: PoissonOperator, rhs: Float[Array, " n"], guess: Float[Array, " n"],
-    tol: float, maxiter: int, preconditioner: str = "jacobi",
+    tol: float, maxiter: int, preconditioner: str = "jacobi", multigrid=None,
 ) -> tuple[Float[Array, " n"], SolveInfo]:
     """Solve ``A p = rhs`` by PCG warm-started from ``guess``; reverse-differentiable.
 
-    ``preconditioner``: ``"jacobi"`` (``M = diag(A)``, the default) or ``"none"`` (plain
-    CG, kept to measure what the preconditioner buys: ``benchmarks/profile.py``).
+    ``preconditioner``: ``"jacobi"`` (``M = diag(A)``), ``"multigrid"`` (one V-cycle of
+    :class:`mpsjax.multigrid.Multigrid`, passed as ``multigrid``) or ``"none"`` (plain CG,
+    kept to measure what a preconditioner buys: ``benchmarks/profile.py``).
 
     The gradient is implicit (adjoint method): with ``lambda = A^{-1} p_bar`` (one more
-    PCG solve, from zero, to the same relative tolerance), ``rhs_bar = lambda`` and
-    ``A_bar = -lambda p^T`` (carried back to the coefficients of ``A``); ``guess`` gets
-    no gradient (the solution does not depend on it).
+    PCG solve, from zero, to the same relative tolerance and with the same
+    preconditioner), ``rhs_bar = lambda`` and ``A_bar = -lambda p^T`` (carried back to the
+    coefficients of ``A``); ``guess`` and the preconditioner get no gradient (the solution
+    depends on neither).
 
     Why not ``lax.custom_linear_solve``: it requires ``solve`` to be linear in the
     right-hand side, and a warm start is not (``x0 = guess`` is an affine offset). It
@@ -133,30 +138,38 @@ def solve(
     """
     if preconditioner not in PRECONDITIONERS:
         raise ValueError(f"preconditioner must be one of {PRECONDITIONERS}, got {preconditioner!r}")
-    p, info = _solve((tol, maxiter, preconditioner), operator, rhs, guess)
+    if (preconditioner == "multigrid") != (multigrid is not None):
+        raise ValueError("pass a Multigrid exactly when preconditioner='multigrid'")
+    p, info = _solve((tol, maxiter, preconditioner), operator, rhs, guess, multigrid)
     return p, info
 
 
-def _pcg(operator, rhs, guess, settings):
+def _pcg(operator, rhs, guess, settings, multigrid):
     tol, maxiter, preconditioner = settings
-    inverse_diagonal = 1.0 / operator.diagonal if preconditioner == "jacobi" else jnp.ones_like(operator.diagonal)
-    return preconditioned_cg(operator, rhs, guess, inverse_diagonal, tol, maxiter)
+    if preconditioner == "multigrid":
+        precondition = multigrid
+    elif preconditioner == "jacobi":
+        inverse_diagonal = 1.0 / operator.diagonal
+        precondition = lambda r: inverse_diagonal * r  # noqa: E731
+    else:
+        precondition = lambda r: r  # noqa: E731
+    return preconditioned_cg(operator, rhs, guess, precondition, tol, maxiter)
 
 
 @functools.partial(jax.custom_vjp, nondiff_argnums=(0,))
-def _solve(settings, operator, rhs, guess):
-    return _pcg(operator, rhs, jnp.where(operator.unknown, guess, 0.0), settings)
+def _solve(settings, operator, rhs, guess, multigrid):
+    return _pcg(operator, rhs, jnp.where(operator.unknown, guess, 0.0), settings, multigrid)
 
 
-def _solve_fwd(settings, operator, rhs, guess):
-    p, info = _solve(settings, operator, rhs, guess)
-    return (p, info), (operator, p, guess)
+def _solve_fwd(settings, operator, rhs, guess, multigrid):
+    p, info = _solve(settings, operator, rhs, guess, multigrid)
+    return (p, info), (operator, p, guess, multigrid)
 
 
 def _solve_bwd(settings, residuals, cotangents):
-    operator, p, guess = residuals
+    operator, p, guess, multigrid = residuals
     p_bar = cotangents[0]
-    adjoint, _ = _pcg(operator, p_bar, jnp.zeros_like(p_bar), settings)  # A symmetric: A^T = A
+    adjoint, _ = _pcg(operator, p_bar, jnp.zeros_like(p_bar), settings, multigrid)  # A symmetric: A^T = A
     float_part = lambda op: (op.coupling, op.diagonal)  # noqa: E731
 
     def apply(coupling, diagonal):
@@ -166,7 +179,9 @@ def _solve_bwd(settings, residuals, cotangents):
     coupling_bar, diagonal_bar = pullback(-adjoint)
     operator_bar = PoissonOperator(j=_zero_cotangent(operator.j), coupling=coupling_bar,
                                    diagonal=diagonal_bar, unknown=_zero_cotangent(operator.unknown))
-    return operator_bar, adjoint, jnp.zeros_like(guess)
+    multigrid_bar = jax.tree_util.tree_map(
+        lambda x: jnp.zeros_like(x) if jnp.issubdtype(x.dtype, jnp.inexact) else _zero_cotangent(x), multigrid)
+    return operator_bar, adjoint, jnp.zeros_like(guess), multigrid_bar
 
 
 def _zero_cotangent(x):

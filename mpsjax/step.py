@@ -31,7 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
-from . import diagnostics, kernels, neighbours, operators, pressure
+from . import diagnostics, kernels, multigrid, neighbours, operators, pressure
 from .config import Config, Params
 from .operators import DIM, DUMMY, FLUID, is_wall
 from .scene import Scene
@@ -87,6 +87,7 @@ class Model:
     gauges: tuple
     probes: tuple
     motion: object = None  # mpsjax.motion object of the moving walls, or None
+    coarse_grids: multigrid.Hierarchy | None = None  # grids of the multigrid preconditioner, if used
 
     @classmethod
     def build(cls, scene: Scene, config: Config) -> "Model":
@@ -102,6 +103,8 @@ class Model:
             ref_grad=kernels.lattice_reference(s.kernel, re_grad, l0),
             ref_lap=kernels.lattice_reference(s.kernel, re_lap, l0),
             gauges=tuple(scene.gauges), probes=tuple(scene.pressure_probes), motion=scene.motion,
+            coarse_grids=multigrid.Hierarchy.build(scene.domain_lo, scene.domain_hi, l0, search.radius)
+            if config.cg_preconditioner == "multigrid" else None,
         )
 
     @property
@@ -321,7 +324,8 @@ class Model:
         operator = pressure.assemble(ps.j, coefficient, unknown, shift)
         rhs = jnp.where(unknown, -source, 0.0)
         guess = state.pressure if c.cg_warm_start else jnp.zeros_like(state.pressure)
-        p, solve_info = pressure.solve(operator, rhs, guess, c.cg_tol, c.cg_maxiter, c.cg_preconditioner)
+        mg = None if self.coarse_grids is None else multigrid.Multigrid.build(self.coarse_grids, operator, position_star)
+        p, solve_info = pressure.solve(operator, rhs, guess, c.cg_tol, c.cg_maxiter, c.cg_preconditioner, mg)
         p = jnp.where(unknown, p, 0.0)
 
         # 5. corrector (with the clamped pressure)

@@ -110,30 +110,32 @@ def test_gc_gradient_is_exact_for_linear_field_on_perturbed_lattice():
     np.testing.assert_allclose(np.asarray(corrected[c]), [3.0, -2.0], rtol=1e-10)  # ... and GC removes it
 
 
-def test_poisson_operator_is_symmetric_and_cg_matches_dense_solve():
-    pos, pr, c, idx = lattice_pairs(n=9, jitter=0.1)
+def ppe_problem(n: int, unknown_radius: float, seed: int = 0):
+    """A jittered n x n lattice, the standard-kernel PPE Laplacian at 3.1 l0, unknowns inside
+    a disc of ``unknown_radius`` (Dirichlet outside), alpha term 7 /m^2."""
+    pos, pr, _, _ = lattice_pairs(n=n, jitter=0.1, seed=seed)
     ref = kernels.lattice_reference("standard", 3.1 * L0, L0)
     k = (4 / (ref.lam * ref.n0)) * pr.kernel("standard", 3.1 * L0)
-    unknown = jnp.asarray(np.linalg.norm(np.asarray(pos), axis=1) < 3.5 * L0)
-    op = pressure.assemble(pr.j, k, unknown, 7.0)
+    unknown = jnp.asarray(np.linalg.norm(np.asarray(pos), axis=1) < unknown_radius)
+    return pos, pressure.assemble(pr.j, k, unknown, 7.0), unknown
+
+
+def test_poisson_operator_is_symmetric_and_cg_matches_dense_solve():
+    pos, op, unknown = ppe_problem(9, 3.5 * L0)
     n = pos.shape[0]
     dense = np.stack([np.asarray(op(jnp.eye(n)[i])) for i in range(n)], 1)
     np.testing.assert_allclose(dense, dense.T, rtol=1e-12, atol=1e-6)
     assert np.linalg.eigvalsh(dense).min() > 0
     b = jnp.where(unknown, jnp.asarray(np.random.default_rng(0).normal(size=n)), 0.0)
     exact = np.linalg.solve(dense, np.asarray(b))
-    for preconditioner in pressure.PRECONDITIONERS:
+    for preconditioner in ("jacobi", "none"):  # multigrid: tests/test_multigrid.py
         x, info = pressure.solve(op, b, jnp.zeros(n), 1e-10, 500, preconditioner)
         np.testing.assert_allclose(np.asarray(x), exact, rtol=1e-8, atol=1e-12)
         assert float(info.residual) <= 1e-10
 
 
 def test_warm_start_from_the_solution_needs_no_iteration():
-    pos, pr, c, idx = lattice_pairs(n=9, jitter=0.1)
-    ref = kernels.lattice_reference("standard", 3.1 * L0, L0)
-    k = (4 / (ref.lam * ref.n0)) * pr.kernel("standard", 3.1 * L0)
-    unknown = jnp.asarray(np.linalg.norm(np.asarray(pos), axis=1) < 3.5 * L0)
-    op = pressure.assemble(pr.j, k, unknown, 7.0)
+    pos, op, unknown = ppe_problem(9, 3.5 * L0)
     b = jnp.where(unknown, 1.0, 0.0)
     x, cold = pressure.solve(op, b, jnp.zeros(pos.shape[0]), 1e-10, 500)
     _, warm = pressure.solve(op, b, x, 1e-8, 500)

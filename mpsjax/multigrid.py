@@ -1,0 +1,222 @@
+"""Aggregation multigrid preconditioner for the PPE on a background cell grid.
+
+Jacobi-PCG needs ~sqrt(N) iterations (98 at 2.5k particles, 588 at 80k:
+``benchmarks/results/profile.md``), so the solve costs ~N^1.5. This preconditioner is one
+symmetric V-cycle of an aggregation multigrid whose coarse spaces are Cartesian grids:
+
+* level 1: the particles are aggregated into square cells of side ``h = 2 l0``; the
+  prolongation ``P`` is piecewise constant (``P_ic = 1`` for a PPE unknown ``i`` in cell
+  ``c``, 0 for Dirichlet and dummy rows), and the coarse operator is the Galerkin product
+  ``A_1 = P^T A P``. Because couplings reach at most the largest operator radius ``r``,
+  ``A_1`` is a ``(2s+1)^2``-point stencil on the grid, ``s = ceil(r / h)`` (5x5 for
+  ``r = 3.1 l0``);
+* level ``l + 1``: 2x2 cells of level ``l`` aggregated, ``A_{l+1} = P_l^T A_l P_l`` (again a
+  stencil, radius ``ceil(s/2)``), until at most ``COARSEST`` cells remain, where the
+  system is solved exactly (dense Cholesky; empty cells get an identity row).
+
+Each level smooths with damped Jacobi (``omega = 2/3``), the same number of sweeps before
+and after the coarse correction, starting from zero, so the V-cycle is a fixed, symmetric,
+positive-definite linear map (what CG requires). The solution does not depend on the
+preconditioner, only the iteration count does; it is built from the operator's values with
+the gradient stopped (the adjoint solve reuses it).
+
+Unsmoothed aggregation as a CG preconditioner follows Notay & Vassilevski (2008) and
+Braess (1995); the grid-aligned aggregates are our choice, so that every coarse level is a
+structured stencil with static shapes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float, Int
+
+OMEGA = 2.0 / 3.0
+COARSEST = 256  # default: cells at most on the level solved exactly
+
+
+@dataclasses.dataclass(frozen=True)
+class _Level:
+    """A structured level: grid shape, stencil radius, and (if not the coarsest) the static
+    map of its stencil entries onto the next level's."""
+
+    shape: tuple[int, int]
+    radius: int
+
+    @property
+    def cells(self) -> int:
+        return self.shape[0] * self.shape[1]
+
+    @property
+    def width(self) -> int:
+        return 2 * self.radius + 1
+
+
+def _offsets(radius: int) -> np.ndarray:
+    r = np.arange(-radius, radius + 1)
+    return np.stack(np.meshgrid(r, r, indexing="ij"), -1).reshape(-1, 2)  # (width^2, 2), row-major
+
+
+class Hierarchy(eqx.Module):
+    """Static description of the grids (hashable, no arrays traced)."""
+
+    origin: tuple[float, float] = eqx.field(static=True)
+    spacing: float = eqx.field(static=True)
+    levels: tuple[_Level, ...] = eqx.field(static=True)
+    sweeps: int = eqx.field(static=True)
+
+    @classmethod
+    def build(cls, domain_lo, domain_hi, l0: float, radius: float, sweeps: int = 1,
+              coarsest: int = COARSEST) -> "Hierarchy":
+        """Grids over ``[domain_lo, domain_hi]`` for spacing ``l0`` and couplings that reach
+        ``radius``; coarsen until at most ``coarsest`` cells remain."""
+        h = 2.0 * l0
+        shape = tuple(int(math.ceil((hi - lo) / h)) + 1 for lo, hi in zip(domain_lo, domain_hi))
+        levels = [_Level(shape, int(math.ceil(radius / h)))]
+        while levels[-1].cells > coarsest:
+            last = levels[-1]
+            levels.append(_Level(tuple((g + 1) // 2 for g in last.shape), max(1, (last.radius + 1) // 2)))
+        return cls(origin=tuple(float(v) for v in domain_lo), spacing=h, levels=tuple(levels), sweeps=sweeps)
+
+    def cell_of(self, position: Float[Array, "n 2"]) -> Int[Array, " n"]:
+        """Flat level-1 cell index of each position (clamped into the grid)."""
+        gx, gy = self.levels[0].shape
+        ij = jnp.floor((position - jnp.asarray(self.origin, position.dtype)) / self.spacing).astype(jnp.int32)
+        ix = jnp.clip(ij[:, 0], 0, gx - 1)
+        iy = jnp.clip(ij[:, 1], 0, gy - 1)
+        return ix * gy + iy
+
+
+def _coarsening_map(fine: _Level, coarse: _Level) -> tuple[np.ndarray, np.ndarray]:
+    """For every (fine cell, stencil entry): the segment (coarse cell, coarse entry) it adds
+    to in the Galerkin product, and whether the entry's target cell lies in the grid."""
+    gx, gy = fine.shape
+    cx, cy = np.meshgrid(np.arange(gx), np.arange(gy), indexing="ij")
+    cell = np.stack([cx.ravel(), cy.ravel()], -1)[:, None, :]  # (cells, 1, 2)
+    target = cell + _offsets(fine.radius)[None]  # (cells, w^2, 2)
+    inside = np.all((target >= 0) & (target < np.asarray(fine.shape)), -1)
+    big = cell // 2
+    offset = target // 2 - big  # in [-radius', radius']
+    r = coarse.radius
+    entry = (offset[..., 0] + r) * coarse.width + (offset[..., 1] + r)
+    coarse_cell = big[..., 0] * coarse.shape[1] + big[..., 1]
+    segment = np.broadcast_to(coarse_cell, entry.shape) * coarse.width**2 + entry
+    return segment.ravel().astype(np.int32), inside.ravel()
+
+
+def _parent(fine: _Level, coarse: _Level) -> np.ndarray:
+    """Flat index of the coarse cell holding each fine cell (2x2 aggregation)."""
+    cx, cy = np.meshgrid(np.arange(fine.shape[0]), np.arange(fine.shape[1]), indexing="ij")
+    return ((cx // 2) * coarse.shape[1] + cy // 2).ravel().astype(np.int32)
+
+
+def _stencil_matvec(level: _Level, stencil: Float[Array, "c w2"], x: Float[Array, " c"]) -> Float[Array, " c"]:
+    gx, gy = level.shape
+    s = level.radius
+    padded = jnp.pad(x.reshape(gx, gy), s)
+    out = jnp.zeros((gx, gy), x.dtype)
+    for k, (ox, oy) in enumerate(_offsets(s)):
+        out = out + stencil[:, k].reshape(gx, gy) * padded[s + ox:s + ox + gx, s + oy:s + oy + gy]
+    return out.ravel()
+
+
+class Multigrid(eqx.Module):
+    """The V-cycle preconditioner ``z = M r`` for one PPE operator (build per step)."""
+
+    hierarchy: Hierarchy
+    operator: object  # pressure.PoissonOperator
+    cell: Int[Array, " n"]
+    prolongation: Float[Array, " n"]  # 1 on PPE unknowns, 0 elsewhere
+    stencils: tuple  # per structured level except the coarsest: (cells, width^2)
+    coarse_cholesky: Float[Array, "c c"]
+
+    @classmethod
+    def build(cls, hierarchy: Hierarchy, operator, position: Float[Array, "n 2"]) -> "Multigrid":
+        operator = jax.lax.stop_gradient(operator)
+        position = jax.lax.stop_gradient(position)
+        first = hierarchy.levels[0]
+        cell = hierarchy.cell_of(position)
+        weight = operator.unknown.astype(operator.diagonal.dtype)
+        # A_1 = P^T A P: off-diagonal -K_ij at (cell_i, cell_j - cell_i), diagonal at (cell_i, 0)
+        gy = first.shape[1]
+        cj = cell[operator.j]
+        dx = jnp.clip(cj // gy - (cell // gy)[:, None], -first.radius, first.radius)
+        dy = jnp.clip(cj % gy - (cell % gy)[:, None], -first.radius, first.radius)
+        entry = (dx + first.radius) * first.width + (dy + first.radius)
+        segment = cell[:, None] * first.width**2 + entry
+        off = -operator.coupling * weight[:, None] * weight[operator.j]
+        centre = first.radius * first.width + first.radius
+        values = jnp.concatenate([off.ravel(), weight * operator.diagonal])
+        segments = jnp.concatenate([segment.ravel(), cell * first.width**2 + centre])
+        stencil = jax.ops.segment_sum(values, segments, num_segments=first.cells * first.width**2)
+        stencils = [stencil.reshape(first.cells, first.width**2)]
+        for fine, coarse in zip(hierarchy.levels[:-1], hierarchy.levels[1:]):
+            seg, inside = _coarsening_map(fine, coarse)
+            flat = jnp.where(jnp.asarray(inside), stencils[-1].ravel(), 0.0)
+            stencils.append(jax.ops.segment_sum(flat, jnp.asarray(seg), num_segments=coarse.cells * coarse.width**2)
+                            .reshape(coarse.cells, coarse.width**2))
+        coarse_cholesky = _dense_cholesky(hierarchy.levels[-1], stencils[-1])
+        return cls(hierarchy=hierarchy, operator=operator, cell=cell, prolongation=weight,
+                   stencils=tuple(stencils[:-1]), coarse_cholesky=coarse_cholesky)
+
+    def __call__(self, r: Float[Array, " n"]) -> Float[Array, " n"]:
+        op = self.operator
+        inverse_diagonal = 1.0 / op.diagonal
+
+        def restrict(v):
+            return jax.ops.segment_sum(self.prolongation * v, self.cell, num_segments=self.hierarchy.levels[0].cells)
+
+        def prolong(e):
+            return self.prolongation * e[self.cell]
+
+        return _vcycle(op, inverse_diagonal, restrict, prolong, r, self.hierarchy.sweeps,
+                       lambda rc: self._coarse(0, rc))
+
+    def _coarse(self, index: int, r: Float[Array, " c"]) -> Float[Array, " c"]:
+        levels = self.hierarchy.levels
+        if index == len(levels) - 1:
+            return jax.scipy.linalg.cho_solve((self.coarse_cholesky, True), r)
+        level, stencil = levels[index], self.stencils[index]
+        centre = stencil[:, level.radius * level.width + level.radius]
+        inverse_diagonal = jnp.where(centre > 0, 1.0 / jnp.where(centre > 0, centre, 1.0), 0.0)
+        parent = jnp.asarray(_parent(level, levels[index + 1]))
+
+        def restrict(v):
+            return jax.ops.segment_sum(v, parent, num_segments=levels[index + 1].cells)
+
+        def prolong(e):
+            return e[parent]
+
+        return _vcycle(lambda x: _stencil_matvec(level, stencil, x), inverse_diagonal, restrict, prolong, r,
+                       self.hierarchy.sweeps, lambda rc: self._coarse(index + 1, rc))
+
+
+def _vcycle(matvec, inverse_diagonal, restrict, prolong, r, sweeps, coarse_solve):
+    """``sweeps`` damped-Jacobi sweeps from zero, coarse correction, ``sweeps`` sweeps."""
+    x = jnp.zeros_like(r)
+    for _ in range(sweeps):
+        x = x + OMEGA * inverse_diagonal * (r - matvec(x))
+    x = x + prolong(coarse_solve(restrict(r - matvec(x))))
+    for _ in range(sweeps):
+        x = x + OMEGA * inverse_diagonal * (r - matvec(x))
+    return x
+
+
+def _dense_cholesky(level: _Level, stencil: Float[Array, "c w2"]) -> Float[Array, "c c"]:
+    gx, gy = level.shape
+    cx, cy = np.meshgrid(np.arange(gx), np.arange(gy), indexing="ij")
+    cell = np.stack([cx.ravel(), cy.ravel()], -1)[:, None, :]
+    target = cell + _offsets(level.radius)[None]
+    inside = np.all((target >= 0) & (target < np.asarray(level.shape)), -1)
+    cell_index, entry_index = np.nonzero(inside)
+    cols = target[cell_index, entry_index, 0] * gy + target[cell_index, entry_index, 1]
+    dense = jnp.zeros((level.cells, level.cells), stencil.dtype).at[cell_index, cols].add(
+        stencil[cell_index, entry_index])
+    empty = jnp.diagonal(dense) <= 0
+    dense = dense + jnp.diag(jnp.where(empty, 1.0, 0.0).astype(stencil.dtype))
+    return jnp.linalg.cholesky(dense)

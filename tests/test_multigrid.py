@@ -1,0 +1,89 @@
+"""Multigrid preconditioner: a fixed SPD map (what CG needs), the same solution as Jacobi-PCG
+in fewer iterations, and the same gradient through a rollout."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mpsjax import Config, Params, Rollout, Schemes, multigrid, pressure, scenes
+from mpsjax.calibrate import standing_wave_error
+from mpsjax.step import Model
+
+from test_operators import L0, ppe_problem
+
+
+@pytest.fixture(scope="module")
+def problem():
+    """A 21 x 21 jittered lattice with unknowns inside a disc; grids coarsened to 3 levels."""
+    pos, op, unknown = ppe_problem(21, 9 * L0)
+    grids = multigrid.Hierarchy.build((-11 * L0, -11 * L0), (11 * L0, 11 * L0), L0, 3.1 * L0, coarsest=16)
+    assert len(grids.levels) == 3  # 12 x 12 cells, 6 x 6, 3 x 3 (solved exactly)
+    return pos, op, unknown, multigrid.Multigrid.build(grids, op, pos)
+
+
+def dense(fn, n):
+    return np.asarray(jax.vmap(fn)(jnp.eye(n))).T
+
+
+def test_vcycle_is_symmetric_positive_definite_on_the_unknowns(problem):
+    pos, op, unknown, mg = problem
+    m = dense(mg, pos.shape[0])
+    u = np.asarray(unknown)
+    m_uu = m[np.ix_(u, u)]
+    np.testing.assert_allclose(m_uu, m_uu.T, rtol=0, atol=1e-12 * np.abs(m_uu).max())  # round-off
+    assert np.linalg.eigvalsh(m_uu).min() > 0
+    # Dirichlet / dummy rows (identity in A) stay decoupled from the unknowns
+    assert np.abs(m[np.ix_(~u, u)]).max() == 0 and np.abs(m[np.ix_(u, ~u)]).max() == 0
+
+
+def test_multigrid_cg_matches_the_dense_solve_in_fewer_iterations(problem):
+    pos, op, unknown, mg = problem
+    n = pos.shape[0]
+    b = jnp.where(unknown, jnp.asarray(np.random.default_rng(1).normal(size=n)), 0.0)
+    exact = np.linalg.solve(dense(op, n), np.asarray(b))
+    x, info = pressure.solve(op, b, jnp.zeros(n), 1e-10, 500, "multigrid", mg)
+    _, jacobi = pressure.solve(op, b, jnp.zeros(n), 1e-10, 500, "jacobi")
+    np.testing.assert_allclose(np.asarray(x), exact, rtol=1e-8, atol=1e-12)
+    assert int(info.iterations) * 2 < int(jacobi.iterations)
+
+
+def test_multigrid_needs_its_preconditioner_object(problem):
+    pos, op, unknown, _ = problem
+    with pytest.raises(ValueError, match="Multigrid"):
+        pressure.solve(op, jnp.zeros(pos.shape[0]), jnp.zeros(pos.shape[0]), 1e-8, 10, "multigrid")
+
+
+def test_step_pressure_equals_jacobi_with_fewer_iterations():
+    scene = scenes.build("hydrostatic", dx=0.01)  # 1,360 particles
+    out = {}
+    for pre in ("jacobi", "multigrid"):
+        model = Model.build(scene, Config(dt=2e-3, cg_preconditioner=pre))
+        state = model.initial_state(scene)
+        step = jax.jit(model.step)
+        nbrs = model.allocate(state)
+        for _ in range(3):
+            state, nbrs, info = step(state, nbrs, Params(), 2e-3)
+        out[pre] = (np.asarray(state.pressure), int(info.cg_iterations))
+    p_j, it_j = out["jacobi"]
+    p_m, it_m = out["multigrid"]
+    # both solved to ||r|| <= 1e-8 ||b||: the pressures agree to that order (condition number
+    # of a few hundred); measured 1e-9 of the largest pressure
+    assert np.abs(p_m - p_j).max() < 1e-6 * np.abs(p_j).max()
+    assert it_m * 3 < it_j
+
+
+def test_gradient_is_the_same_with_either_preconditioner():
+    scene = scenes.build("standing-wave", dx=0.05)
+    grads = {}
+    for pre in ("jacobi", "multigrid"):
+        config = Config(schemes=Schemes.parse("MPS-HS-HL-ECS-GC-DS"), dt=1.25e-3, adaptive_dt=False,
+                        cg_preconditioner=pre)
+        roll = Rollout.build(scene, config, 40)
+        error = standing_wave_error(roll, scene)
+        grads[pre] = jax.jit(jax.grad(lambda p: error(roll(p))))(Params())
+    for name in ("ds_strength", "ecs_scale", "viscosity"):
+        # two CG paths to the same 1e-8 relative residual: the gradients agree far below
+        # the 1e-4 of the finite-difference check (tests/test_rollout.py)
+        assert float(getattr(grads["multigrid"], name)) == pytest.approx(float(getattr(grads["jacobi"], name)),
+                                                                        rel=1e-6), name
