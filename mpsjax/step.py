@@ -256,6 +256,10 @@ class Model:
         """Advance one step of length ``dt`` (a traced scalar)."""
         c, s = self.config, self.config.schemes
         params = params.astype(self.dtype)
+        # time advances in the clock's precision: with float32 particles a float32 dt would
+        # leave the chunk a sliver step (~1e-11 s) short of its target, and the 1/dt terms
+        # (HS source, DS) of that sliver step blew the run up (measured, standing wave)
+        time_next = state.time + jnp.asarray(dt, state.time.dtype)
         dt = jnp.asarray(dt, self.dtype)
         rho, l0 = self.rho, self.l0
         re_pnd, re_lap = c.re_pnd * l0, c.re_lap * l0
@@ -265,7 +269,6 @@ class Model:
         fluid2 = fluid[:, None]
         non_dummy = kind != DUMMY
         gravity = jnp.asarray([0.0, -self.g], self.dtype)
-        time_next = state.time + dt
 
         velocity = state.velocity
 

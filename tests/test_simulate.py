@@ -67,3 +67,15 @@ def test_hdf5_layout(tmp_h5):
             assert f[name].shape == (steps,)
         probe = [k for k in f["probes"] if k.startswith("pressure_")][0]
         assert "x" in f["probes"][probe].attrs and "y" in f["probes"][probe].attrs
+
+
+def test_float32_run_takes_no_sliver_steps_at_output_times():
+    # float32 particles, float64 clock: every chunk ends on its output time without a
+    # leftover step of ~1e-11 s, whose 1/dt terms (HS source, DS) once blew the run up
+    scene = scenes.build("standing-wave", dx=0.05)
+    config = Config(schemes=Schemes.parse("MPS-HS-HL-ECS-GC-DS"), dt=1e-3, t_end=0.1, output_every=0.01,
+                    dtype="float32", cg_tol=1e-6)
+    run = simulate(scene, config, progress=False)
+    dt = run.steps["dt"]
+    assert len(dt) >= 100 and dt.min() > 0.5 * dt.max()  # even splits of each 0.01 s interval
+    np.testing.assert_allclose(run.frames["time"][-1], 0.1, rtol=1e-12)
