@@ -27,7 +27,6 @@ import platform
 import time
 
 import jax
-import jax.numpy as jnp
 
 import mpsjax
 from mpsjax import Config, Params, Rollout, Schemes, scenes

@@ -100,7 +100,6 @@ def _warm_state(model, scene, params, nbrs, dt, steps: int):
 
 def breakdown(sizes: list[str], repeats: int, preconditioner: str) -> list[dict]:
     import jax
-    import jax.numpy as jnp
 
     from mpsjax import Config, Params, Schemes
     from mpsjax.step import Model

@@ -41,21 +41,21 @@ DEFAULT_T_END = 2.5  # just over 3 periods: rms_error_3T covers its whole window
 KEYS = ("preset", "dx", "particles", "steps", "wall_time_s", "compile_time_s", "particle_steps_per_second",
         "cg_iterations_mean", "cg_iterations_max", "rms_error_3T", "energy_retention")
 
-EPILOG = f"""\
+EPILOG = """\
 the full matrix (what the README table and plot come from; run it alone on the machine,
 nothing else using the cores, since the timings are the point):
 
   python benchmarks/speed_vs_error.py                       # dx 0.02, 0.01 x 7 presets, t_end 2.5 s
   python benchmarks/speed_vs_error.py --dx 0.02,0.01,0.005  # adds the 21,760-particle runs
 
-expected wall time on the 2-core CI CPU (float64), estimated from
-benchmarks/results/standing_wave.json (dx 0.02 m: 1,754 particles, 1.2e5-1.5e5
-particle-steps/s) with the cost per particle-step growing like sqrt(N) (CG iterations,
-benchmarks/results/core_dam_break.json):
-  dx 0.02  :  1,754 particles,  5,000 steps, about 1 min per preset  ->  ~8 min
-  dx 0.01  :  5,920 particles, 10,000 steps, about 14 min per preset ->  ~1.7 h
-  dx 0.005 : 21,760 particles, 20,000 steps, about 3.3 h per preset  ->  ~23 h (hence optional)
-default matrix: about 2 hours. A quick look: --dx 0.05 --presets MPS-HS-HL-ECS-GC-DS --t-end 0.3
+wall time on the 2-core CI CPU (float64, multigrid CG): measured at dx 0.04 and 0.02
+(benchmarks/results/speed_vs_error.json, 1.4e5-1.8e5 particle-steps/s), estimated beyond
+from the profile (benchmarks/results/profile.md: ~1.1e5 particle-steps/s at 5k-40k):
+  dx 0.04  :    605 particles,  2,500 steps, about 12 s per preset   ->  ~1.5 min (measured)
+  dx 0.02  :  1,754 particles,  5,000 steps, about 55 s per preset   ->  ~7 min (measured)
+  dx 0.01  :  5,920 particles, 10,000 steps, about 9 min per preset  ->  ~1 h
+  dx 0.005 : 21,760 particles, 20,000 steps, about 70 min per preset ->  ~8 h (hence optional)
+default matrix: about 70 minutes. A quick look: --dx 0.05 --presets MPS-HS-HL-ECS-GC-DS --t-end 0.3
 """
 
 

@@ -200,7 +200,6 @@ def main() -> None:
     if args.previous:
         with open(args.previous) as f:
             rows = [json.loads(line) for line in f if line.startswith("{")]
-    start = time.perf_counter()
     with tempfile.TemporaryDirectory() as workdir:
         for case in args.cases.split(","):
             for preset in args.presets.split(","):

@@ -9,7 +9,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from . import io, report  # noqa: E402
-from .operators import DUMMY, FLUID  # noqa: E402
+from .operators import DUMMY  # noqa: E402
 
 
 def plot(path: str, out: str) -> str:

@@ -28,7 +28,6 @@ import numpy as np
 
 from . import io
 from .config import Config, ConfigError, Params
-from .operators import FLUID
 from .scene import Scene
 from .step import Model, State, StepInfo
 

@@ -28,12 +28,11 @@ import dataclasses
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
 from . import diagnostics, kernels, multigrid, neighbours, operators, pressure
 from .config import Config, Params
-from .operators import DIM, DUMMY, FLUID, is_wall
+from .operators import DIM, DUMMY, FLUID
 from .scene import Scene
 
 

@@ -1,6 +1,5 @@
 """Hydrostatic tank (reference/benchmarks.md section 4), coarse, 2 s."""
 
-import numpy as np
 import pytest
 
 from mpsjax import Config, Schemes, report, scenes, simulate

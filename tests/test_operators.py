@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 
 from mpsjax import Config, Model, Params, Scene, Schemes, kernels, operators, pressure
-from mpsjax.operators import FLUID
 
 L0 = 0.01
 
