@@ -42,8 +42,7 @@ COARSEST = 256  # default: cells at most on the level solved exactly
 
 @dataclasses.dataclass(frozen=True)
 class _Level:
-    """A structured level: grid shape, stencil radius, and (if not the coarsest) the static
-    map of its stencil entries onto the next level's."""
+    """A structured level: grid shape (cells per axis) and stencil radius (in cells)."""
 
     shape: tuple[int, int]
     radius: int
