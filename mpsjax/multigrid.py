@@ -132,6 +132,7 @@ class Multigrid(eqx.Module):
     cell: Int[Array, " n"]
     prolongation: Float[Array, " n"]  # 1 on PPE unknowns, 0 elsewhere
     stencils: tuple  # per structured level except the coarsest: (cells, width^2)
+    inverse_diagonals: tuple  # Jacobi smoother of the particle level and of each stencil level
     coarse_cholesky: Float[Array, "c c"]
 
     @classmethod
@@ -148,7 +149,7 @@ class Multigrid(eqx.Module):
         dy = jnp.clip(cj % gy - (cell % gy)[:, None], -first.radius, first.radius)
         entry = (dx + first.radius) * first.width + (dy + first.radius)
         segment = cell[:, None] * first.width**2 + entry
-        off = -operator.coupling * weight[:, None] * weight[operator.j]
+        off = -operator.coupling  # already zero unless both ends are unknowns (pressure.assemble)
         centre = first.radius * first.width + first.radius
         values = jnp.concatenate([off.ravel(), weight * operator.diagonal])
         segments = jnp.concatenate([segment.ravel(), cell * first.width**2 + centre])
@@ -160,12 +161,16 @@ class Multigrid(eqx.Module):
             stencils.append(jax.ops.segment_sum(flat, jnp.asarray(seg), num_segments=coarse.cells * coarse.width**2)
                             .reshape(coarse.cells, coarse.width**2))
         coarse_cholesky = _dense_cholesky(hierarchy.levels[-1], stencils[-1])
+        inverse_diagonals = [1.0 / operator.diagonal]  # computed once here, not per CG iteration
+        for level, st in zip(hierarchy.levels[:-1], stencils[:-1]):
+            centre = st[:, level.radius * level.width + level.radius]
+            inverse_diagonals.append(jnp.where(centre > 0, 1.0 / jnp.where(centre > 0, centre, 1.0), 0.0))
         return cls(hierarchy=hierarchy, operator=operator, cell=cell, prolongation=weight,
-                   stencils=tuple(stencils[:-1]), coarse_cholesky=coarse_cholesky)
+                   stencils=tuple(stencils[:-1]), inverse_diagonals=tuple(inverse_diagonals),
+                   coarse_cholesky=coarse_cholesky)
 
     def __call__(self, r: Float[Array, " n"]) -> Float[Array, " n"]:
         op = self.operator
-        inverse_diagonal = 1.0 / op.diagonal
 
         def restrict(v):
             return jax.ops.segment_sum(self.prolongation * v, self.cell, num_segments=self.hierarchy.levels[0].cells)
@@ -173,7 +178,7 @@ class Multigrid(eqx.Module):
         def prolong(e):
             return self.prolongation * e[self.cell]
 
-        return _vcycle(op, inverse_diagonal, restrict, prolong, r, self.hierarchy.sweeps,
+        return _vcycle(op, self.inverse_diagonals[0], restrict, prolong, r, self.hierarchy.sweeps,
                        lambda rc: self._coarse(0, rc))
 
     def _coarse(self, index: int, r: Float[Array, " c"]) -> Float[Array, " c"]:
@@ -181,8 +186,6 @@ class Multigrid(eqx.Module):
         if index == len(levels) - 1:
             return jax.scipy.linalg.cho_solve((self.coarse_cholesky, True), r)
         level, stencil = levels[index], self.stencils[index]
-        centre = stencil[:, level.radius * level.width + level.radius]
-        inverse_diagonal = jnp.where(centre > 0, 1.0 / jnp.where(centre > 0, centre, 1.0), 0.0)
         parent = jnp.asarray(_parent(level, levels[index + 1]))
 
         def restrict(v):
@@ -191,7 +194,8 @@ class Multigrid(eqx.Module):
         def prolong(e):
             return e[parent]
 
-        return _vcycle(lambda x: _stencil_matvec(level, stencil, x), inverse_diagonal, restrict, prolong, r,
+        return _vcycle(lambda x: _stencil_matvec(level, stencil, x), self.inverse_diagonals[index + 1], restrict,
+                       prolong, r,
                        self.hierarchy.sweeps, lambda rc: self._coarse(index + 1, rc))
 
 
