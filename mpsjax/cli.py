@@ -15,14 +15,16 @@ DEFAULT_SCHEMES = "MPS-HS-HL-ECS-GC-DS"
 
 
 def _solver_options(parser: argparse.ArgumentParser) -> None:
-    from .config import Config, Params
+    from .config import GRADIENTS, Config, Params
 
     c = Config()
     g = parser.add_argument_group("solver")
     g.add_argument("--schemes", default=DEFAULT_SCHEMES,
                    help=f"preset name, comma list of HS,HL,ECS,GC,DS,WEND, 'all' or 'none' (default {DEFAULT_SCHEMES})")
     g.add_argument("--hl-form", default="normalised", choices=["normalised", "published"])
-    g.add_argument("--gradient", default="pmin", choices=["pmin", "cmps"])
+    g.add_argument("--gradient", default="pmin", choices=list(GRADIENTS))
+    g.add_argument("--shifting", action="store_true", help="particle shifting after each step")
+    g.add_argument("--mixed-source", action="store_true", help="with HS: add the PND-error term (mixed source)")
     g.add_argument("--no-collision", action="store_true", help="disable the collision model")
     g.add_argument("--no-clamp", action="store_true", help="keep negative pressures")
     g.add_argument("--t-end", type=float, default=None, help="end time, s (default: the scene's)")
@@ -58,7 +60,8 @@ def build_config(args, scene):
     from .config import Config, Params, Schemes
 
     schemes = Schemes.parse(args.schemes, hl_form=args.hl_form, gradient=args.gradient,
-                            collision=not args.no_collision, clamp_negative=not args.no_clamp)
+                            shifting=args.shifting, mixed_source=args.mixed_source, collision=not args.no_collision,
+                            clamp_negative=not args.no_clamp)
     values = {k: v for k, v in scene.defaults.items()}
     for key in ("t_end", "output_every", "dt"):
         if getattr(args, key) is not None:

@@ -42,6 +42,8 @@ def _check(condition: bool, field: str, reason: str) -> None:
 
 # --------------------------------------------------------------------------- schemes
 
+GRADIENTS = ("pmin", "cmps", "difference")
+
 SCHEME_FLAGS = {"HS": "hs", "HL": "hl", "ECS": "ecs", "GC": "gc", "DS": "ds"}
 
 PRESETS: dict[str, tuple[str, ...]] = {
@@ -70,10 +72,20 @@ class Schemes:
         gc: gradient correction matrix (Khayyer & Gotoh 2011).
         ds: dynamic stabilisation (Tsuruta, Khayyer & Gotoh 2013).
         kernel: ``"standard"`` (``re/r - 1``) or ``"wendland"`` (C2, the seed's eq. 2).
-        gradient: ``"pmin"`` (Koshizuka et al. 1998) or ``"cmps"`` (antisymmetric pair
+        gradient: ``"pmin"`` (Koshizuka et al. 1998), ``"cmps"`` (antisymmetric pair
             numerator ``p_i + p_j``, which conserves linear momentum; the
             ``p_hat``-subtracted numerator of Khayyer & Gotoh 2008 as restated in
-            schemes.md gives no force for a linear field and is not offered).
+            schemes.md gives no force for a linear field and is not offered) or
+            ``"difference"`` (``p_j - p_i``: exact for linear fields, no repulsion at all;
+            meant for use with ``shifting``, which then keeps the particles ordered).
+        mixed_source: with ``hs``, add the PND-error term of the standard source,
+            ``-gamma_m (rho/dt^2)(n* - n0)/n0`` with ``gamma_m`` =
+            ``params.mixed_relaxation`` (a mixed source in the spirit of Tanaka &
+            Masunaga 2010): the velocity-based HS source alone never corrects an
+            accumulated expansion or compression.
+        shifting: Fickian particle shifting after the step (Lind et al. 2012, Skillen
+            et al. 2013), tangential near the free surface, with the Taylor correction
+            of the velocity (:meth:`mpsjax.step.Model._shifting`).
         collision: Koshizuka-type inelastic collision model for too-close pairs (on by
             default: without it, isolated splash particles carry p = 0 and pass through
             wall particles; measured in the default dam break).
@@ -88,6 +100,8 @@ class Schemes:
     ds: bool = False
     kernel: str = "standard"
     gradient: str = "pmin"
+    mixed_source: bool = False
+    shifting: bool = False
     collision: bool = True
     clamp_negative: bool = True
 
@@ -95,7 +109,7 @@ class Schemes:
         _check(self.kernel in KERNELS, "schemes.kernel", f"must be one of {KERNELS}")
         _check(self.hl_form in ("normalised", "published"), "schemes.hl_form",
                "must be 'normalised' or 'published'")
-        _check(self.gradient in ("pmin", "cmps"), "schemes.gradient", "must be 'pmin' or 'cmps'")
+        _check(self.gradient in GRADIENTS, "schemes.gradient", f"must be one of {GRADIENTS}")
 
     @property
     def label(self) -> str:
@@ -147,6 +161,9 @@ class Params(eqx.Module):
             divided by n0).
         ds_threshold: DS distance ``d_DS`` in units of ``l0``.
         ecs_scale: multiplies the ECS term (1 = Khayyer & Gotoh's dynamic coefficients).
+        mixed_relaxation: ``gamma_m`` of the PND-error term of the mixed source.
+        shifting_coefficient: ``A`` of the shifting diffusivity ``D = A l0 |u_i| dt``
+            (Skillen et al. 2013 use 1-6 with the smoothing length for ``l0``).
 
     Discrete decisions (free-surface thresholds, collision distance, the negative
     pressure clamp, p_min) are not parameters here: they carry no useful gradient.
@@ -158,9 +175,12 @@ class Params(eqx.Module):
     ds_strength: Any = 0.5
     ds_threshold: Any = 0.9
     ecs_scale: Any = 1.0
+    mixed_relaxation: Any = 0.02
+    shifting_coefficient: Any = 2.0
 
     def __check_init__(self):
-        for name in ("relaxation", "compressibility", "viscosity", "ds_strength", "ds_threshold"):
+        for name in ("relaxation", "compressibility", "viscosity", "ds_strength", "ds_threshold",
+                     "mixed_relaxation", "shifting_coefficient"):
             value = getattr(self, name)
             if isinstance(value, (int, float)):
                 _check(value >= 0, f"params.{name}", f"must be >= 0, got {value}")
@@ -218,6 +238,8 @@ class Config:
         dtype: ``"float64"`` or ``"float32"`` for the particle arrays.
         t_end: end time (s).
         output_every: interval of frames and of the HDF5 flushes (s).
+        shifting_max: largest shift of one step (ratio of l0); larger shifts are scaled
+            down to it.
         budget: account, every step, for the mechanical energy each mechanism adds or
             removes (:meth:`mpsjax.step.Model.budget_names`; HDF5 group ``budget/``).
     """
@@ -245,6 +267,7 @@ class Config:
     dtype: str = "float64"
     t_end: float = 1.0
     output_every: float = 0.05
+    shifting_max: float = 0.1
     budget: bool = False
 
     def __post_init__(self):
@@ -276,6 +299,7 @@ class Config:
                f"must be >= 1, got {self.capacity_multiplier}")
         _check(self.dtype in ("float32", "float64"), "dtype", f"must be float32 or float64, got {self.dtype}")
         _check(self.t_end > 0, "t_end", f"must be > 0, got {self.t_end}")
+        _check(0 < self.shifting_max <= 0.5, "shifting_max", f"must be in (0, 0.5] l0, got {self.shifting_max}")
         _check(self.output_every > 0, "output_every", f"must be > 0, got {self.output_every}")
         if self.dtype == "float32":
             _check(self.cg_tol >= 1e-6, "cg_tol",

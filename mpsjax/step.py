@@ -8,11 +8,13 @@ as static switches; equations in ``shared/reference/schemes.md``):
    optional collision model;
 3. at ``r*``: PND, neighbour count, free-surface flags;
 4. PPE ``L[p] - (rho alpha/dt^2) p = S`` with the source ``S`` =
-   ``-gamma (rho/dt^2)(n* - n0)/n0`` (standard) or ``-(rho/(n0 dt)) Dn/Dt*`` (HS), plus
-   ECS; solved by Jacobi-PCG; optional clamp ``p >= 0``;
+   ``-gamma (rho/dt^2)(n* - n0)/n0`` (standard) or ``-(rho/(n0 dt)) Dn/Dt*`` (HS; with
+   ``mixed_source`` plus the standard term with ``gamma_m``), plus ECS; solved by
+   preconditioned CG (multigrid V-cycle or Jacobi); optional clamp ``p >= 0``;
 5. corrector: ``u' = -(dt/rho) grad p``, ``u = u* + u'``, ``r = r* + dt u'``
-   (p_min or CMPS gradient, optionally GC-corrected);
-6. DS: antisymmetric pair correction of too-close pairs.
+   (p_min, midpoint or plain-difference gradient, optionally GC-corrected);
+6. DS: antisymmetric pair correction of too-close pairs;
+7. shifting (optional): Fickian shift of the positions, tangential at the surface.
 
 Moving walls (a scene with a ``motion``): the moving particles take their prescribed
 position and velocity at ``t^{k+1}`` before the quantities at ``r*``, so the PND, the
@@ -173,8 +175,9 @@ class Model:
         return -self.l0**2 * jnp.sum(jnp.where(moving[:, None], grad, 0.0), axis=0)
 
     def _pressure_gradient(self, pr, p, kind, surface, difference_only: bool = False) -> Float[Array, "n 2"]:
-        """``grad p``: p_min form ``(d/n0) sum (p_j - p_hat_i) r_ij/r^2 w`` or the
-        midpoint form; ``difference_only`` keeps ``p_j - p_i`` of the p_min numerator
+        """``grad p``: p_min form ``(d/n0) sum (p_j - p_hat_i) r_ij/r^2 w``, the
+        midpoint form (numerator ``p_i + p_j``) or the plain difference ``p_j - p_i``;
+        ``difference_only`` keeps ``p_j - p_i`` of the p_min numerator
         (the energy budget's split of the p_min term ``p_i - p_hat_i``)."""
         s = self.config.schemes
         re = self.config.re_grad * self.l0
@@ -183,11 +186,10 @@ class Model:
         mask_j = in_grad[pr.j]
         w = self._weights(pr, re, mask=mask_j)
         p_j = pr.gather(p)
-        neighbour_min = jnp.min(jnp.where(w > 0, p_j, jnp.inf), axis=1)
-        p_hat = jnp.minimum(p, neighbour_min)
-        if difference_only:
+        if difference_only or s.gradient == "difference":
             diff = p_j - p[:, None]
         elif s.gradient == "pmin":
+            p_hat = jnp.minimum(p, jnp.min(jnp.where(w > 0, p_j, jnp.inf), axis=1))
             diff = p_j - p_hat[:, None]
         else:
             # antisymmetric midpoint numerator p_i + p_j (Oochi 2010; OpenMps
@@ -248,6 +250,43 @@ class Model:
         gap = jnp.where(close, gap, 0.0)
         dv = -(params.ds_strength / (self.ref_pnd.n0 * dt)) * jnp.sum(gap[..., None] * e, axis=1)
         return jnp.where((kind == FLUID)[:, None], dv, 0.0)
+
+    def _shifting(self, pr, velocity, kind, surface, params, dt):
+        """Fickian particle shifting (Lind et al. 2012; Skillen et al. 2013), MPS form.
+
+        ``delta r_i = -D grad C_i`` with the concentration ``C_i = n_i/n0`` and its exact
+        gradient ``grad C_i = -(1/n0) sum_j (w'/r) r_ij`` (every neighbour, dummies
+        included, radius ``re_pnd``), and ``D = A l0 |u_i| dt`` (``A`` =
+        ``params.shifting_coefficient``). On the free surface and within ``re_lap`` of it
+        only the tangential part ``(I - n (x) n) grad C`` is applied, with ``n`` the unit
+        vector from the particle to the centroid of its ``re_lap`` neighbourhood (the
+        surface normal, up to sign; the particle's own ``grad C`` would give zero). A
+        shift longer than ``shifting_max l0`` is scaled down to it. The velocity is
+        carried to the new position by the Taylor correction
+        ``delta u_i = (delta r_i . grad) u_i`` (MPS gradient of ``u_j - u_i`` over the
+        non-dummy neighbours within ``re_grad``). ``pr`` is the pair geometry at the end
+        of the step; fluid particles only. Returns ``(delta r, delta u)``.
+        """
+        c = self.config
+        fluid = kind == FLUID
+        re_pnd, re_lap = c.re_pnd * self.l0, c.re_lap * self.l0
+        dw_over_r = self._weights(pr, re_pnd, kernels.weight_derivative_over_r)
+        grad_c = -jnp.sum(dw_over_r[..., None] * pr.dx, axis=1) / self.ref_pnd.n0
+        w_big = self._weights(pr, re_lap)
+        centroid = jnp.sum(w_big[..., None] * pr.dx, axis=1)
+        normal = centroid / jnp.sqrt(jnp.sum(centroid**2, axis=1, keepdims=True) + (1e-6 * self.l0) ** 2)
+        near_surface = surface | jnp.any((w_big > 0) & pr.gather(surface & fluid), axis=1)
+        tangential = grad_c - jnp.sum(grad_c * normal, axis=1, keepdims=True) * normal
+        grad_c = jnp.where(near_surface[:, None], tangential, grad_c)
+        speed = jnp.sqrt(jnp.sum(velocity**2, axis=1) + 1e-30)
+        shift = -(params.shifting_coefficient * self.l0 * dt * speed)[:, None] * grad_c
+        length = jnp.sqrt(jnp.sum(shift**2, axis=1) + 1e-30)
+        shift = shift * jnp.minimum(1.0, c.shifting_max * self.l0 / length)[:, None]
+        shift = jnp.where(fluid[:, None], shift, 0.0)
+        w = self._weights(pr, c.re_grad * self.l0, mask=pr.gather(kind != DUMMY))
+        du = pr.gather(velocity) - velocity[:, None, :]
+        grad_u = (DIM / self.ref_grad.n0) * jnp.einsum("nm,nma,nmb->nab", w / pr.r**2, du, pr.dx)
+        return shift, jnp.einsum("nab,nb->na", grad_u, shift)
 
     # ------------------------------------------------------------------ step
 
@@ -316,6 +355,8 @@ class Model:
         if s.hs:
             rate = operators.density_rate(ps, velocity_star, self._weights(ps, re_pnd, kernels.weight_derivative_over_r))
             source = -(rho / (n0 * dt)) * rate
+            if s.mixed_source:
+                source = source - params.mixed_relaxation * (rho / dt**2) * (n_star - n0) / n0
         else:
             source = -params.relaxation * (rho / dt**2) * (n_star - n0) / n0
         if s.ecs:
@@ -360,11 +401,19 @@ class Model:
             velocity_new = velocity_new + dv
             position_new = position_new + dt * dv
 
+        # 7. shifting
+        shift = None
+        if s.shifting:
+            shift, dv = self._shifting(operators.pairs(position_new, nbrs.idx), velocity_new, kind, surface, params, dt)
+            increments["shifting"] = dv
+            velocity_new = velocity_new + dv
+            position_new = position_new + shift
+
         new_state = State(position=position_new, velocity=velocity_new, pressure=p, kind=kind,
                           time=time_next, step=state.step + 1, moving=state.moving)
         budget = None
         if c.budget:
-            budget = self._budget(state, new_state, increments, wall_force if self.motion is not None else None)
+            budget = self._budget(state, new_state, increments, wall_force if self.motion is not None else None, shift)
         info = self._info(new_state, dt, solve_info, surface, start_nbrs, nbrs, budget)
         return new_state, nbrs, info
 
@@ -374,9 +423,9 @@ class Model:
         s = self.config.schemes
         return (("gravity", "viscosity") + (("collision",) if s.collision else ()) + ("pressure",)
                 + (("p_min",) if s.gradient == "pmin" else ()) + (("clamp",) if s.clamp_negative else ())
-                + (("ds",) if s.ds else ()) + (("wall_motion",) if self.motion is not None else ()))
+                + (("ds",) if s.ds else ()) + (("shifting",) if s.shifting else ()) + (("wall_motion",) if self.motion is not None else ()))
 
-    def _budget(self, old: State, new: State, increments: dict, wall_force=None) -> Float[Array, " m"]:
+    def _budget(self, old: State, new: State, increments: dict, wall_force=None, shift=None) -> Float[Array, " m"]:
         """Mechanical energy each mechanism adds in this step (J/m), summing exactly to
         ``Delta(E_k + E_p)``.
 
@@ -394,7 +443,10 @@ class Model:
         so ``Delta E_p = m_p g dt sum_i v_i^{k+1}`` and gravity is charged
         ``W_g + Delta E_p = (m_p g dt / 2) sum_i (v_i^{k+1} - v_i^k)``: the energy error
         of the symplectic-Euler exchange with the potential energy, which telescopes to
-        ``g dt/2`` times the change of vertical momentum (bounded).
+        ``g dt/2`` times the change of vertical momentum (bounded). Shifting is the one
+        update that breaks this (its shift has no velocity, its Taylor velocity correction
+        ``delta u`` moves nothing): ``m_p g sum_i (delta y_i - dt delta v_i)`` is charged to
+        ``shifting``, with the work of ``delta u``, so gravity keeps the form above.
 
         Moving walls: ``wall_motion`` is the work the walls do on the water,
         ``-F . U_bar dt`` with ``F`` the pressure force on them
@@ -410,6 +462,10 @@ class Model:
         potential_change = (diagnostics.potential_energy(new.position, new.kind == FLUID, self.mass, self.g)
                             - diagnostics.potential_energy(old.position, old.kind == FLUID, self.mass, self.g))
         work["gravity"] = work["gravity"] + potential_change
+        if shift is not None:  # its position update is not dt x its velocity update
+            lift = self.mass * self.g * jnp.sum(shift[:, 1] - (new.time - old.time) * increments["shifting"][:, 1])
+            work["gravity"] = work["gravity"] - lift
+            work["shifting"] = work["shifting"] + lift
         if wall_force is not None:
             moving = old.moving[:, None]
             wall_velocity = jnp.sum(jnp.where(moving, 0.5 * (old.velocity + new.velocity), 0.0), axis=0) / jnp.sum(moving)

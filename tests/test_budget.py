@@ -13,11 +13,11 @@ DT = 2e-3
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     """Coarse standing wave (dx = 0.04 m, 0.3 s, fixed dt) with every scheme, the
-    collision model and the clamp on; viscosity raised to 1e-3 m^2/s so that its
+    collision model, the clamp and particle shifting on; viscosity raised to 1e-3 m^2/s so that its
     dissipation is far above round-off."""
     path = str(tmp_path_factory.mktemp("budget") / "budget.h5")
     scene = scenes.build("standing-wave", dx=0.04)
-    config = Config(schemes=Schemes.parse("all"), dt=DT, adaptive_dt=False, t_end=0.3,
+    config = Config(schemes=Schemes.parse("all", shifting=True), dt=DT, adaptive_dt=False, t_end=0.3,
                     output_every=0.1, budget=True)
     result = simulate(scene, config, Params(viscosity=1e-3), out=path, progress=False)
     return result, path
@@ -33,7 +33,8 @@ def _mechanical_energy_change(result):
 
 def test_every_mechanism_is_accounted_with_all_schemes_on(run):
     result, _ = run
-    assert result.budget_names == ("gravity", "viscosity", "collision", "pressure", "p_min", "clamp", "ds")
+    assert result.budget_names == ("gravity", "viscosity", "collision", "pressure", "p_min", "clamp", "ds",
+                                   "shifting")
 
 
 def test_mechanisms_sum_to_the_change_of_mechanical_energy(run):

@@ -139,3 +139,64 @@ def test_warm_start_from_the_solution_needs_no_iteration():
     x, cold = pressure.solve(op, b, jnp.zeros(pos.shape[0]), 1e-10, 500)
     _, warm = pressure.solve(op, b, x, 1e-8, 500)
     assert int(cold.iterations) > 3 and int(warm.iterations) == 0
+
+
+def _shift_of_block(displace_centre: float = 0.0):
+    """Shift and velocity correction of one shifting pass on the 21 x 21 block moving
+    uniformly at 1 m/s (the centre particle optionally displaced by a ratio of l0 in x)."""
+    scene, model = _still_block_model(Schemes(shifting=True))
+    pos = np.array(scene.position)
+    centre = int(np.argmin(np.linalg.norm(pos, axis=1)))
+    pos[centre, 0] += displace_centre * L0
+    position = jnp.asarray(pos)
+    velocity = jnp.ones_like(position) * jnp.asarray([1.0, 0.0])
+    kind = jnp.asarray(scene.kind)
+    nbrs = model.search.allocate(position)
+    pr = operators.pairs(position, nbrs.idx)
+    n = operators.number_density(model._weights(pr, model.config.re_pnd * L0))
+    surface = model._surface(pr, n, kind)
+    shift, du = model._shifting(pr, velocity, kind, surface, Params(), 1e-3)
+    return np.asarray(shift), np.asarray(du), centre
+
+
+def test_shifting_leaves_a_lattice_block_in_place_away_from_its_corners():
+    """A full lattice has zero concentration gradient inside; on and near a flat free
+    surface the gradient is normal to it and the tangential projection removes it: the
+    block does not shift (round-off only), so shifting does not expand a flat surface.
+    Within ~3 l0 of a corner the surface normal (from the re_lap centroid) and the
+    re_pnd gradient are not parallel and a tangential remainder of up to 0.02 l0 per
+    step is left (measured; documented in the README)."""
+    shift, du, _ = _shift_of_block()
+    scene, _ = _still_block_model(Schemes())
+    to_edge = 10 * L0 - np.abs(np.asarray(scene.position))
+    corner = np.all(to_edge < 3.5 * L0, axis=1)
+    assert np.abs(shift[~corner]).max() < 1e-12 * L0
+    assert np.abs(shift[corner]).max() < 0.03 * L0
+    assert np.abs(du).max() < 1e-12  # a uniform velocity has no gradient to carry
+
+
+def test_shifting_moves_a_displaced_particle_back():
+    """The centre particle pushed 0.3 l0 towards its right neighbour is shifted back
+    (-x): D = A l0 |u| dt = 2e-5 m^2 and grad C ~ 1/l0 give a shift of ~0.1 l0, so the cap
+    (shifting_max = 0.1 l0) is reached and the shift is exactly its length."""
+    shift, _, c = _shift_of_block(displace_centre=0.3)
+    assert shift[c, 0] < 0
+    assert abs(shift[c, 1]) < 1e-12 * L0  # the displacement is along x: so is the gradient
+    assert np.linalg.norm(shift, axis=1).max() <= 0.1 * L0 * (1 + 1e-12)
+
+
+@pytest.mark.parametrize("mixed", [False, True], ids=["hs", "hs-mixed"])
+def test_mixed_source_corrects_a_compression_at_rest(mixed):
+    """A block at rest compressed to 0.97 l0 spacing (n > n0 inside): the HS source sees
+    no motion (Dn/Dt = 0) and leaves p = 0; the mixed source's PND term pushes it apart
+    (p > 0 at the centre)."""
+    scene, model = _still_block_model(Schemes(hs=True, mixed_source=mixed, collision=False))
+    state = model.initial_state(scene)
+    state = state.__class__(position=0.97 * state.position, velocity=state.velocity, pressure=state.pressure,
+                            kind=state.kind, time=state.time, step=state.step)
+    new, _, _ = model.step(state, model.allocate(state), Params(), 1e-3)
+    centre = int(np.argmin(np.linalg.norm(scene.position, axis=1)))
+    if mixed:
+        assert float(new.pressure[centre]) > 0.0
+    else:
+        assert abs(float(new.pressure[centre])) < 1e-9

@@ -1,0 +1,113 @@
+"""Pressure-gradient form, particle shifting and the negative-pressure clamp on the
+standing wave: where the wave's energy goes when the p_min repulsion is taken away.
+
+Each variant is one CLI run (``standing_wave.run_preset``, its own process); the
+report's metrics and the wave-energy series go to
+benchmarks/results/gradient_variants.json and gradient_variants.png.
+
+    python benchmarks/gradient_variants.py --dx 0.02 --t-end 3
+    python benchmarks/gradient_variants.py --dx 0.02 --t-end 10 --variants full-pmin,full-cmps,no-ds-cmps
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+
+from standing_wave import HERE, KEYS, run_preset
+
+FULL = "MPS-HS-HL-ECS-GC-DS"
+VARIANTS = {  # name: (preset, extra CLI flags)
+    "full-pmin": (FULL, []),
+    "full-pmin-shifting": (FULL, ["--shifting"]),
+    "full-cmps": (FULL, ["--gradient", "cmps"]),
+    "full-cmps-noclamp": (FULL, ["--gradient", "cmps", "--no-clamp"]),
+    "full-cmps-shifting": (FULL, ["--gradient", "cmps", "--shifting"]),
+    "full-cmps-shifting-A0.5": (FULL, ["--gradient", "cmps", "--shifting", "--shifting-coefficient", "0.5"]),
+    "full-difference-shifting": (FULL, ["--gradient", "difference", "--shifting"]),
+    "full-pmin-mixed": (FULL, ["--mixed-source"]),
+    "full-cmps-mixed": (FULL, ["--gradient", "cmps", "--mixed-source"]),
+    "full-cmps-shifting-mixed": (FULL, ["--gradient", "cmps", "--shifting", "--mixed-source"]),
+    "full-cmps-shifting-mixed-0.1": (FULL, ["--gradient", "cmps", "--shifting", "--mixed-source",
+                                            "--mixed-relaxation", "0.1"]),
+    "no-ds-cmps": ("MPS-HS-HL-ECS-GC", ["--gradient", "cmps"]),
+    "no-ds-cmps-shifting-mixed": ("MPS-HS-HL-ECS-GC", ["--gradient", "cmps", "--shifting", "--mixed-source"]),
+    "hl-gc-cmps": ("HL,GC", ["--gradient", "cmps"]),
+    "hl-gc-pmin": ("HL,GC", []),
+}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--dx", type=float, default=0.02)
+    ap.add_argument("--t-end", type=float, default=3.0)
+    ap.add_argument("--variants", default=",".join(VARIANTS))
+    ap.add_argument("--out", default=None, help="default results/gradient_variants_t{T}.json; "
+                    "rows of variants not rerun are kept")
+    args = ap.parse_args()
+    out = args.out or os.path.join(HERE, "results", f"gradient_variants_t{args.t_end:g}.json")
+    os.makedirs(os.path.join(HERE, "results", "runs"), exist_ok=True)
+    from mpsjax import report
+
+    rows = []
+    if os.path.exists(out):  # rows of earlier invocations with other variants are kept
+        with open(out) as f:
+            rows = [r for r in json.load(f)["runs"] if r["variant"] not in args.variants.split(",")]
+    for name in args.variants.split(","):
+        preset, extra = VARIANTS[name]
+        start = time.perf_counter()
+        proc = run_preset(preset, args.dx, args.t_end, _path(name, args), extra=extra)
+        row = {"variant": name, "preset": preset, "flags": " ".join(extra), "dx": args.dx, "t_end": args.t_end,
+               "wall_s": round(time.perf_counter() - start, 1), "returncode": proc.returncode}
+        if os.path.exists(_path(name, args)):
+            m = report.report(_path(name, args))
+            row.update({k: m.get(k) for k in KEYS})
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    rows.sort(key=lambda r: list(VARIANTS).index(r["variant"]))
+    machine = {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version()}
+    with open(out, "w") as f:
+        json.dump({"machine": machine, "device": "cpu", "runs": rows}, f, indent=1)
+    series = {}
+    for row in rows:
+        if os.path.exists(_path(row["variant"], args)):
+            m = report.report(_path(row["variant"], args))
+            series[row["variant"]] = {k: m[k] for k in ("frame_time", "wave_energy_ratio", "time",
+                                                        "elevation_centre", "elevation_theory")}
+    plot(series, args, os.path.splitext(out)[0] + ".png")
+    print("wrote", out)
+
+
+def _path(name, args) -> str:
+    return os.path.join(HERE, "results", "runs", f"gradient_{name}_dx{args.dx}_t{args.t_end:g}.h5")
+
+
+def plot(series, args, out):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(11, 7), sharex=True)
+    theory = next(iter(series.values()), None)
+    if theory is not None:
+        top.plot(theory["time"], theory["elevation_theory"], "k--", lw=0.8, label="2nd-order theory")
+    for name, s in series.items():
+        top.plot(s["time"], s["elevation_centre"], lw=0.8, label=name)
+        bottom.plot(s["frame_time"], s["wave_energy_ratio"], lw=0.9, label=name)
+    top.set_ylabel("centre eta (m)")
+    top.legend(fontsize=6, ncol=3)
+    bottom.axhline(1, color="k", lw=0.5)
+    bottom.set_yscale("log")
+    bottom.set_ylabel("E_w/E_w(0)")
+    bottom.set_xlabel("t (s)")
+    fig.suptitle(f"standing wave, gradient / shifting / clamp variants, dx = {args.dx} m (CPU)")
+    fig.tight_layout()
+    fig.savefig(out, dpi=90)
+
+
+if __name__ == "__main__":
+    main()
