@@ -3,10 +3,11 @@ standing wave: where the wave's energy goes when the p_min repulsion is taken aw
 
 Each variant is one CLI run (``standing_wave.run_preset``, its own process); the
 report's metrics and the wave-energy series go to
-benchmarks/results/gradient_variants.json and gradient_variants.png.
+benchmarks/results/gradient_variants_t{T}.json and .png (rows of variants not rerun are kept).
 
     python benchmarks/gradient_variants.py --dx 0.02 --t-end 3
-    python benchmarks/gradient_variants.py --dx 0.02 --t-end 10 --variants full-pmin,full-cmps,no-ds-cmps
+    python benchmarks/gradient_variants.py --dx 0.02 --t-end 10 \
+        --variants full-pmin,full-pmin-mixed,full-cmps-shifting-mixed-0.1,no-ds-cmps,no-ds-cmps-mixed,hl-gc-cmps
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ VARIANTS = {  # name: (preset, extra CLI flags)
     "full-cmps-shifting-mixed-0.1": (FULL, ["--gradient", "cmps", "--shifting", "--mixed-source",
                                             "--mixed-relaxation", "0.1"]),
     "no-ds-cmps": ("MPS-HS-HL-ECS-GC", ["--gradient", "cmps"]),
+    "no-ds-cmps-mixed": ("MPS-HS-HL-ECS-GC", ["--gradient", "cmps", "--mixed-source"]),
     "no-ds-cmps-shifting-mixed": ("MPS-HS-HL-ECS-GC", ["--gradient", "cmps", "--shifting", "--mixed-source"]),
     "hl-gc-cmps": ("HL,GC", ["--gradient", "cmps"]),
     "hl-gc-pmin": ("HL,GC", []),

@@ -423,7 +423,8 @@ class Model:
         s = self.config.schemes
         return (("gravity", "viscosity") + (("collision",) if s.collision else ()) + ("pressure",)
                 + (("p_min",) if s.gradient == "pmin" else ()) + (("clamp",) if s.clamp_negative else ())
-                + (("ds",) if s.ds else ()) + (("shifting",) if s.shifting else ()) + (("wall_motion",) if self.motion is not None else ()))
+                + (("ds",) if s.ds else ()) + (("shifting",) if s.shifting else ())
+                + (("wall_motion",) if self.motion is not None else ()))
 
     def _budget(self, old: State, new: State, increments: dict, wall_force=None, shift=None) -> Float[Array, " m"]:
         """Mechanical energy each mechanism adds in this step (J/m), summing exactly to
@@ -463,7 +464,8 @@ class Model:
                             - diagnostics.potential_energy(old.position, old.kind == FLUID, self.mass, self.g))
         work["gravity"] = work["gravity"] + potential_change
         if shift is not None:  # its position update is not dt x its velocity update
-            lift = self.mass * self.g * jnp.sum(shift[:, 1] - (new.time - old.time) * increments["shifting"][:, 1])
+            dt = new.time - old.time
+            lift = self.mass * self.g * jnp.sum(shift[:, 1] - dt * increments["shifting"][:, 1])
             work["gravity"] = work["gravity"] - lift
             work["shifting"] = work["shifting"] + lift
         if wall_force is not None:
