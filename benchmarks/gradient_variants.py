@@ -28,6 +28,8 @@ VARIANTS = {  # name: (preset, extra CLI flags)
     "full-cmps-noclamp": (FULL, ["--gradient", "cmps", "--no-clamp"]),
     "full-cmps-shifting": (FULL, ["--gradient", "cmps", "--shifting"]),
     "full-cmps-shifting-A0.5": (FULL, ["--gradient", "cmps", "--shifting", "--shifting-coefficient", "0.5"]),
+    "full-cmps-ds0.25": (FULL, ["--gradient", "cmps", "--ds-strength", "0.25"]),
+    "full-cmps-ds0.1": (FULL, ["--gradient", "cmps", "--ds-strength", "0.1"]),
     "full-difference-shifting": (FULL, ["--gradient", "difference", "--shifting"]),
     "full-pmin-mixed": (FULL, ["--mixed-source"]),
     "full-cmps-mixed": (FULL, ["--gradient", "cmps", "--mixed-source"]),

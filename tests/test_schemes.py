@@ -40,6 +40,20 @@ def test_combination_runs(schemes):
     check(schemes)
 
 
+# the switches outside the 64 (gradient form, mixed source, shifting), in the combinations
+# the README's standing-wave study recommends looking at
+SWITCHES = {
+    "no-DS-midpoint-mixed": Schemes.parse("MPS-HS-HL-ECS-GC", gradient="cmps", mixed_source=True),
+    "full-midpoint-shifting-mixed": Schemes.parse("MPS-HS-HL-ECS-GC-DS", gradient="cmps", shifting=True,
+                                                  mixed_source=True),
+}
+
+
+@pytest.mark.parametrize("name", SWITCHES)
+def test_other_switches_run(name):
+    check(SWITCHES[name])
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("schemes", ALL, ids=[s.label for s in ALL])
 def test_all_64_combinations_run(schemes):
