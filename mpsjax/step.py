@@ -285,7 +285,7 @@ class Model:
         shift = jnp.where(fluid[:, None], shift, 0.0)
         w = self._weights(pr, c.re_grad * self.l0, mask=pr.gather(kind != DUMMY))
         du = pr.gather(velocity) - velocity[:, None, :]
-        grad_u = (DIM / self.ref_grad.n0) * jnp.einsum("nm,nma,nmb->nab", w / pr.r**2, du, pr.dx)
+        grad_u = jnp.stack([operators.gradient(pr, du[..., a], w, self.ref_grad.n0) for a in range(DIM)], axis=1)
         return shift, jnp.einsum("nab,nb->na", grad_u, shift)
 
     # ------------------------------------------------------------------ step
@@ -352,13 +352,16 @@ class Model:
         unknown = non_dummy & ~surface
 
         # 4. PPE
+        def pnd_source(relaxation):  # the standard source, -gamma (rho/dt^2)(n* - n0)/n0
+            return -relaxation * (rho / dt**2) * (n_star - n0) / n0
+
         if s.hs:
             rate = operators.density_rate(ps, velocity_star, self._weights(ps, re_pnd, kernels.weight_derivative_over_r))
             source = -(rho / (n0 * dt)) * rate
             if s.mixed_source:
-                source = source - params.mixed_relaxation * (rho / dt**2) * (n_star - n0) / n0
+                source = source + pnd_source(params.mixed_relaxation)
         else:
-            source = -params.relaxation * (rho / dt**2) * (n_star - n0) / n0
+            source = pnd_source(params.relaxation)
         if s.ecs:
             ecs = jnp.abs(error_k) * rate_k + jnp.abs(rate_k) * error_k
             source = source - params.ecs_scale * (rho / (n0 * dt)) * ecs
