@@ -3,10 +3,11 @@
 One ``mpsjax run solitary-wave`` process per preset (sequential: 2 cores); HDF5 runs go
 to benchmarks/results/runs/ (not committed). Writes benchmarks/results/solitary_wave.json
 (a/h per gauge, crest times, celerity, decay_vs_keulegan when the 1 m and 9 m gauges
-exist) and solitary_wave.png (a/h against gauge position per preset, and the full
+exist; rows are merged by (preset, dx, length), and the file is rewritten after every run, so
+presets can be run in separate invocations and a killed run keeps the finished ones) and solitary_wave.png (a/h against gauge position per preset, and the full
 preset's gauge records).
 
-    python benchmarks/solitary_wave.py --dx 0.01 --length 12       # the seed's gauges 1-9 m (hours on CPU)
+    python benchmarks/solitary_wave.py --dx 0.01 --length 10.5 --t-end 9.5   # the seed's gauges 1-9 m (~40 min a preset on CPU)
     python benchmarks/solitary_wave.py --dx 0.01 --length 4 --presets MPS-HS-HL-ECS-GC,MPS-HS-HL-ECS-GC-DS
 """
 
@@ -32,6 +33,7 @@ def main() -> None:
     ap.add_argument("--dx", type=float, default=0.01)
     ap.add_argument("--length", type=float, default=12.0)
     ap.add_argument("--height-ratio", type=float, default=0.3)
+    ap.add_argument("--t-end", type=float, default=None, help="end time, s (default: the scene's)")
     ap.add_argument("--presets", default=",".join(PRESETS))
     ap.add_argument("--out", default=os.path.join(HERE, "results", "solitary_wave.json"))
     args = ap.parse_args()
@@ -40,10 +42,16 @@ def main() -> None:
     from mpsjax import report
 
     rows, records = [], {}
+    if os.path.exists(args.out):
+        with open(args.out) as f:
+            old = json.load(f)
+        rows, records = old["runs"], old.get("records", {})
     for preset in args.presets.split(","):
         path = os.path.join(runs_dir, f"solitary_{preset}_dx{args.dx}_L{args.length}.h5")
         cmd = [sys.executable, "-m", "mpsjax.cli", "run", "solitary-wave", "--schemes", preset, "--dx", str(args.dx),
                "--length", str(args.length), "--height-ratio", str(args.height_ratio), "--out", path, "--no-progress"]
+        if args.t_end is not None:
+            cmd += ["--t-end", str(args.t_end)]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         line = [ln.strip() for ln in proc.stdout.splitlines() if "particle-steps/s" in ln]
         row = {"preset": preset, "dx": args.dx, "length": args.length, "height_ratio": args.height_ratio,
@@ -56,15 +64,16 @@ def main() -> None:
             data = io.read(path)
             t = data["probes/time"]
             every = max(1, len(t) // 1500)
-            records[preset] = {"time": t[::every].tolist(),
-                               **{f"{x:g}": data[f"probes/height_x{x:.3f}"][::every].tolist() for x in m["gauges"]}}
-        rows.append(row)
+            records[f"{preset} dx{args.dx} L{args.length}"] = {"time": t[::every].tolist(),
+                                                               **{f"{x:g}": data[f"probes/height_x{x:.3f}"][::every].tolist() for x in m["gauges"]}}
+        key = (preset, args.dx, args.length)
+        rows = [r for r in rows if (r["preset"], r["dx"], r["length"]) != key] + [row]
         print(json.dumps(row), flush=True)
-    machine = {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version()}
-    with open(args.out, "w") as f:
-        json.dump({"machine": machine, "device": "cpu", "runs": rows, "records": records}, f, indent=1)
-    plot(rows, records, args.out.replace(".json", ".png"))
-    print("wrote", args.out)
+        machine = {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version()}
+        with open(args.out, "w") as f:
+            json.dump({"machine": machine, "device": "cpu", "runs": rows, "records": records}, f, indent=1)
+        plot(rows, records, args.out.replace(".json", ".png"))
+        print("wrote", args.out, flush=True)
 
 
 def plot(rows, records, out) -> None:
@@ -76,7 +85,7 @@ def plot(rows, records, out) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(14, 4.5))
     for r in rows:
         if r.get("gauges"):
-            axes[0].plot(r["gauges"], r["a_over_h"], "o-", label=r["preset"])
+            axes[0].plot(r["gauges"], r["a_over_h"], "o-", label=f"{r['preset']} (dx {r['dx']}, L {r['length']} m)")
     if rows:
         axes[0].axhline(rows[0]["height_ratio"], color="k", ls="--", lw=0.7, label="target H/h")
     axes[0].set_xlabel("gauge position (m)")

@@ -6,6 +6,7 @@ benchmarks/results/standing_wave.json plus standing_wave.png (centre elevation a
 the second-order theory, and wave energy against time).
 
     python benchmarks/standing_wave.py --dx 0.02 --t-end 10
+    python benchmarks/standing_wave.py --dx 0.01 --t-end 10 --out benchmarks/results/standing_wave_dx0.01.json
 """
 
 from __future__ import annotations
@@ -62,11 +63,12 @@ def main() -> None:
                                                 "wave_energy_ratio")}
         rows.append(row)
         print(json.dumps({k: v for k, v in row.items() if k != "summary"}), flush=True)
-    machine = {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version()}
-    with open(args.out, "w") as f:
-        json.dump({"machine": machine, "device": "cpu", "runs": rows}, f, indent=1)
-    plot(series, args, os.path.splitext(args.out)[0] + ".png")
-    print("wrote", args.out)
+        # rewritten after every preset: a killed benchmark keeps the presets it finished
+        machine = {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version()}
+        with open(args.out, "w") as f:
+            json.dump({"machine": machine, "device": "cpu", "runs": rows}, f, indent=1)
+        plot(series, args, os.path.splitext(args.out)[0] + ".png")
+        print("wrote", args.out, flush=True)
 
 
 def plot(series, args, out):

@@ -36,10 +36,18 @@ def _common(data: dict[str, Any]) -> dict[str, Any]:
 
 
 def hydrostatic(data: dict[str, Any]) -> dict[str, Any]:
-    """Pressure profile against ``rho g (H - y)``, H = initial top-row centre.
+    """Pressure profile against ``rho g (H - y)`` in both conventions of benchmarks.md 4.2.
 
     The profile is averaged over the second half of the frames, per horizontal layer of
     thickness l0 (fluid particles, by current height); errors are relative to rho g H.
+
+    * ``pressure_profile_error_{l2,linf}``: H = the initial top-row centre, where MPS
+      imposes p = 0; every layer.
+    * ``pressure_profile_error_continuum_{l2,linf}``: H_c = H + l0/2, the fill depth (N
+      layers of l0), so that ``rho g (H_c - y)`` is the weight of the water above ``y``;
+      over the solved layers, i.e. without the top one, whose surface particles carry the
+      imposed p = 0 rather than a solution. The solved pressure follows this convention:
+      its bulk sits ~0.45 rho g l0 above ``rho g (H - y)`` (hydrostatic tank, dx 0.02 m).
     """
     attrs = data["attrs"]
     rho, g, l0 = float(attrs["rho"]), float(attrs["g"]), float(attrs["l0"])
@@ -58,9 +66,10 @@ def hydrostatic(data: dict[str, Any]) -> dict[str, Any]:
             centres.append(float(y[sel].mean()))
             mean_p.append(float(p[sel].mean()))
     centres, mean_p = np.asarray(centres), np.asarray(mean_p)
-    theory = rho * g * (H - centres)
     scale = rho * g * H
-    err = (mean_p - theory) / scale
+    err = (mean_p - rho * g * (H - centres)) / scale
+    solved = centres < H - 0.5 * l0
+    err_continuum = (mean_p - rho * g * (H + 0.5 * l0 - centres))[solved] / scale
     out = _common(data)
     ek = data["energy/kinetic"]
     mass = rho * l0**2 * fluid.sum()
@@ -71,9 +80,12 @@ def hydrostatic(data: dict[str, Any]) -> dict[str, Any]:
         out["bottom_pressure_mean_over_rho_g_H"] = float(pb.mean() / scale)
         out["bottom_pressure_std_over_rho_g_H"] = float(pb.std() / scale)
     out.update({
-        "surface_reference": "H = centre of the initial top particle row (Dirichlet p = 0 there)",
+        "surface_reference": "H = centre of the initial top particle row (Dirichlet p = 0 there); "
+                             "continuum: H_c = H + l0/2 (fill depth), solved layers only",
         "pressure_profile_error_l2": float(np.sqrt(np.mean(err**2))),
         "pressure_profile_error_linf": float(np.max(np.abs(err))),
+        "pressure_profile_error_continuum_l2": float(np.sqrt(np.mean(err_continuum**2))),
+        "pressure_profile_error_continuum_linf": float(np.max(np.abs(err_continuum))),
         "kinetic_energy_per_mass_max_late": float(ek[et >= 0.5 * times[-1]].max() / mass),
         "kinetic_energy_per_mass_limit": 1e-4 * g * H,
         "profile_y": centres.tolist(), "profile_p": mean_p.tolist(),

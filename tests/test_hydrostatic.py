@@ -16,15 +16,23 @@ def metrics(tmp_path_factory):
     return report.report(path)
 
 
-def test_time_averaged_pressure_profile_matches_rho_g_h(metrics):
-    # H = centre of the top particle row (MPS Dirichlet convention). Target of the issue:
-    # 2 % of rho g H; measured 2.1 % (l2) at dx = 0.024 and reported in the closing note.
-    assert metrics["pressure_profile_error_l2"] < 0.03
+def test_time_averaged_pressure_profile_matches_the_weight_of_the_water(metrics):
+    # Issue target: within 2 % of rho g H of rho g (H_c - y), H_c the fill depth (the weight
+    # of the water above y; benchmarks.md 4.2), over the solved layers. Measured 1.54 %
+    # (max) / 0.49 % (l2) at dx = 0.02 m.
+    assert metrics["pressure_profile_error_continuum_linf"] < 0.02
+
+
+def test_pressure_profile_against_the_surface_particle_centres(metrics):
+    # The MPS convention (p = 0 at the top-row centres) is l0/2 = 2.1 % of H lower; the
+    # solved bulk pressure sits 1.9 % above it. Measured 1.93 % (l2), 3.7 % (max).
+    assert metrics["pressure_profile_error_l2"] < 0.025
 
 
 def test_kinetic_energy_stays_small(metrics):
-    # issue target 1e-4 g H per unit mass; measured 0.6-1.4x of it (KE noise from DS/ECS)
-    assert metrics["kinetic_energy_per_mass_max_late"] < 2 * metrics["kinetic_energy_per_mass_limit"]
+    # issue target 1e-4 g H per unit mass (benchmarks.md 4.2); measured 0.88x of it at dx = 0.02
+    # (the full preset, dt 2e-3, second second)
+    assert metrics["kinetic_energy_per_mass_max_late"] < metrics["kinetic_energy_per_mass_limit"]
 
 
 def test_pressure_solve_converges_every_step(metrics):
