@@ -291,6 +291,9 @@ REPORTS["standing-wave"] = standing_wave
 def solitary_wave(data: dict[str, Any]) -> dict[str, Any]:
     """Crest height and arrival per gauge against the solitary-wave theory.
 
+    * gauges that the theoretical wave has not passed by the end of the record (crest at
+      ``T_p/2 + x/c``, plus ``3/kappa`` of its tail) are left out, as are records still
+      rising at the end: their maximum would be still-water noise or a half-arrived front;
     * ``a_over_h``: the gauge's largest height above the still depth, over h;
     * ``crest_time``: the centroid in time of the top half of the peak;
     * ``celerity``: least-squares slope of gauge position against crest time (needs 2
@@ -312,6 +315,9 @@ def solitary_wave(data: dict[str, Any]) -> dict[str, Any]:
     for x in info["gauges"]:
         key = f"probes/height_x{x:.3f}"
         if key not in data or not len(t):
+            continue
+        passed = 0.5 * float(info["paddle_duration"]) + (x + 3.0 / float(info["kappa"])) / float(info["celerity"])
+        if t[-1] < passed - 0.01:  # (10 ms: the scene's default t_end is this time rounded)
             continue
         eta = data[key] - h
         k = int(np.argmax(eta))
