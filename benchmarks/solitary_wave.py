@@ -35,6 +35,8 @@ def main() -> None:
     ap.add_argument("--height-ratio", type=float, default=0.3)
     ap.add_argument("--t-end", type=float, default=None, help="end time, s (default: the scene's)")
     ap.add_argument("--presets", default=",".join(PRESETS))
+    ap.add_argument("--reuse", action="store_true",
+                    help="do not run where the HDF5 run exists: only recompute its row (the report changed)")
     ap.add_argument("--out", default=os.path.join(HERE, "results", "solitary_wave.json"))
     args = ap.parse_args()
     runs_dir = os.path.join(HERE, "results", "runs")
@@ -52,10 +54,15 @@ def main() -> None:
                "--length", str(args.length), "--height-ratio", str(args.height_ratio), "--out", path, "--no-progress"]
         if args.t_end is not None:
             cmd += ["--t-end", str(args.t_end)]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        line = [ln.strip() for ln in proc.stdout.splitlines() if "particle-steps/s" in ln]
-        row = {"preset": preset, "dx": args.dx, "length": args.length, "height_ratio": args.height_ratio,
-               "returncode": proc.returncode, "summary": line[0] if line else proc.stderr.strip()[-300:]}
+        key = (preset, args.dx, args.length)
+        previous = [r for r in rows if (r["preset"], r["dx"], r["length"]) == key]
+        row = {"preset": preset, "dx": args.dx, "length": args.length, "height_ratio": args.height_ratio}
+        if args.reuse and os.path.exists(path) and previous:
+            row.update({k: previous[0][k] for k in ("returncode", "summary")})
+        else:
+            proc = subprocess.run(cmd, capture_output=True, text=True)
+            line = [ln.strip() for ln in proc.stdout.splitlines() if "particle-steps/s" in ln]
+            row.update(returncode=proc.returncode, summary=line[0] if line else proc.stderr.strip()[-300:])
         if os.path.exists(path):
             m = report.report(path)
             row.update({k: m.get(k) for k in KEYS})
@@ -66,7 +73,6 @@ def main() -> None:
             every = max(1, len(t) // 1500)
             records[f"{preset} dx{args.dx} L{args.length}"] = {"time": t[::every].tolist(),
                                                                **{f"{x:g}": data[f"probes/height_x{x:.3f}"][::every].tolist() for x in m["gauges"]}}
-        key = (preset, args.dx, args.length)
         rows = [r for r in rows if (r["preset"], r["dx"], r["length"]) != key] + [row]
         print(json.dumps(row), flush=True)
         machine = {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version()}
