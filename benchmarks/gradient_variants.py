@@ -8,6 +8,8 @@ benchmarks/results/gradient_variants_t{T}.json and .png (rows of variants not re
     python benchmarks/gradient_variants.py --dx 0.02 --t-end 3
     python benchmarks/gradient_variants.py --dx 0.02 --t-end 10 \
         --variants full-pmin,full-pmin-mixed,full-cmps-shifting-mixed-0.1,no-ds-cmps,no-ds-cmps-mixed,hl-gc-cmps
+    python benchmarks/gradient_variants.py --dx 0.02 --t-end 3 --out benchmarks/results/kernel_radius_t3.json \
+        --variants full-pmin,full-pmin-re3.1,wend-re2.1,wend-re3.1,wend-re4.0
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import time
 from standing_wave import HERE, KEYS, run_preset
 
 FULL = "MPS-HS-HL-ECS-GC-DS"
+WEND = FULL + "-WEND"
 VARIANTS = {  # name: (preset, extra CLI flags)
     "full-pmin": (FULL, []),
     "full-pmin-shifting": (FULL, ["--shifting"]),
@@ -41,6 +44,12 @@ VARIANTS = {  # name: (preset, extra CLI flags)
     "no-ds-cmps-shifting-mixed": ("MPS-HS-HL-ECS-GC", ["--gradient", "cmps", "--shifting", "--mixed-source"]),
     "hl-gc-cmps": ("HL,GC", ["--gradient", "cmps"]),
     "hl-gc-pmin": ("HL,GC", []),
+    # operator radii (re_pnd = re_grad; re_lap 3.1 unless given): the Wendland kernel at 2.1 l0
+    # weighs the 4 nearest neighbours 0.22 and the diagonal ones 0.04, i.e. hardly averages
+    "full-pmin-re3.1": (FULL, ["--re-pnd", "3.1", "--re-grad", "3.1"]),
+    "wend-re2.1": (WEND, []),
+    "wend-re3.1": (WEND, ["--re-pnd", "3.1", "--re-grad", "3.1"]),
+    "wend-re4.0": (WEND, ["--re-pnd", "4.0", "--re-grad", "4.0", "--re-lap", "4.0"]),
 }
 
 
@@ -51,6 +60,8 @@ def main() -> None:
     ap.add_argument("--variants", default=",".join(VARIANTS))
     ap.add_argument("--out", default=None, help="default results/gradient_variants_t{T}.json; "
                     "rows of variants not rerun are kept")
+    ap.add_argument("--reuse", action="store_true",
+                    help="where a variant's HDF5 run exists, recompute its row from it instead of running")
     args = ap.parse_args()
     out = args.out or os.path.join(HERE, "results", f"gradient_variants_t{args.t_end:g}.json")
     os.makedirs(os.path.join(HERE, "results", "runs"), exist_ok=True)
@@ -62,10 +73,13 @@ def main() -> None:
             rows = [r for r in json.load(f)["runs"] if r["variant"] not in args.variants.split(",")]
     for name in args.variants.split(","):
         preset, extra = VARIANTS[name]
-        start = time.perf_counter()
-        proc = run_preset(preset, args.dx, args.t_end, _path(name, args), extra=extra)
-        row = {"variant": name, "preset": preset, "flags": " ".join(extra), "dx": args.dx, "t_end": args.t_end,
-               "wall_s": round(time.perf_counter() - start, 1), "returncode": proc.returncode}
+        row = {"variant": name, "preset": preset, "flags": " ".join(extra), "dx": args.dx, "t_end": args.t_end}
+        if args.reuse and os.path.exists(_path(name, args)):
+            row.update(wall_s=None, returncode=None)
+        else:
+            start = time.perf_counter()
+            proc = run_preset(preset, args.dx, args.t_end, _path(name, args), extra=extra)
+            row.update(wall_s=round(time.perf_counter() - start, 1), returncode=proc.returncode)
         if os.path.exists(_path(name, args)):
             m = report.report(_path(name, args))
             row.update({k: m.get(k) for k in KEYS})
