@@ -9,6 +9,7 @@ import pytest
 from mpsjax import Config, ConfigError, calibrate, scenes
 
 
+@pytest.mark.slow  # CI budget: see README *Tests*
 def test_calibration_reduces_the_loss_and_writes_the_result(tmp_path):
     out = tmp_path / "cal.json"
     r = subprocess.run([sys.executable, "-m", "mpsjax.cli", "calibrate", "standing-wave", "--dx", "0.05",

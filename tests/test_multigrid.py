@@ -73,6 +73,7 @@ def test_step_pressure_equals_jacobi_with_fewer_iterations():
     assert it_m * 3 < it_j
 
 
+@pytest.mark.slow  # CI budget: see README *Tests*
 def test_gradient_is_the_same_with_either_preconditioner():
     scene = scenes.build("standing-wave", dx=0.05)
     grads = {}

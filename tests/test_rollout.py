@@ -60,6 +60,7 @@ def test_gradient_matches_central_differences(loss_and_grad):
         assert ad == pytest.approx(float(fd), rel=1e-4), name
 
 
+@pytest.mark.slow  # CI budget: see README *Tests*
 def test_checkpointing_does_not_change_the_gradient(scene, config, loss_and_grad):
     _, grad = loss_and_grad
     reference = grad(Params())
@@ -72,6 +73,7 @@ def test_checkpointing_does_not_change_the_gradient(scene, config, loss_and_grad
             assert float(getattr(g, name)) == pytest.approx(float(getattr(reference, name)), rel=1e-9)
 
 
+@pytest.mark.slow  # CI budget: see README *Tests*
 def test_padded_neighbour_slots_give_finite_gradients(scene, config):
     # three times the needed slots: most rows end in padding (index n, r = 0)
     roll = Rollout.build(scene, config, 10, capacity=3 * Rollout.build(scene, config, 1).neighbours.idx.shape[1])

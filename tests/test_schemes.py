@@ -1,7 +1,7 @@
 """Every scheme combination traces, compiles and runs (issue: all 64 combinations).
 
-CI runs the 7 seed presets plus a fixed sample of 9 other combinations; the marked slow
-test runs all 64 (``pytest -m slow``). Compile time dominates on CPU (about 4-6 s per
+CI runs the 7 seed presets; a fixed sample of 9 other combinations, the switches outside
+the 64 and all 64 are marked slow (``pytest -m slow``; CI budget, README *Tests*). Compile time dominates on CPU (about 4-6 s per
 combination on the 2-core CI machine).
 """
 
@@ -16,7 +16,8 @@ FLAGS = ("hs", "hl", "ecs", "gc", "ds")
 ALL = [Schemes(**dict(zip(FLAGS, bits)), kernel=kernel)
        for bits in itertools.product([False, True], repeat=5) for kernel in ("standard", "wendland")]
 SAMPLE = [s for s in ALL if s.label not in PRESETS][::6][:9]
-FAST = [Schemes.parse(p) for p in PRESETS] + SAMPLE
+PRESETS_AND_SAMPLE = [Schemes.parse(p) for p in PRESETS] + SAMPLE
+FAST = [Schemes.parse(p) for p in PRESETS] + [pytest.param(s, marks=pytest.mark.slow) for s in SAMPLE]
 
 
 def run_small(schemes):
@@ -35,7 +36,7 @@ def check(schemes):
     assert ke_per_mass < 0.05 * gH
 
 
-@pytest.mark.parametrize("schemes", FAST, ids=[s.label for s in FAST])
+@pytest.mark.parametrize("schemes", FAST, ids=[s.label for s in PRESETS_AND_SAMPLE])
 def test_combination_runs(schemes):
     check(schemes)
 
@@ -49,6 +50,7 @@ SWITCHES = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", SWITCHES)
 def test_other_switches_run(name):
     check(SWITCHES[name])
