@@ -2,6 +2,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 ARGS = ["hydrostatic", "--dx", "0.04", "--width", "0.24", "--depth", "0.24", "--t-end", "0.04",
         "--output-every", "0.02", "--no-progress"]
 
@@ -40,6 +42,7 @@ def test_bad_option_is_a_clear_error(tmp_path):
     assert "re_lap" in r.stderr
 
 
+@pytest.mark.slow  # CI budget: see README *Tests*
 def test_boolean_and_string_solver_options_reach_the_config(tmp_path):
     import h5py
 

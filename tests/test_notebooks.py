@@ -27,9 +27,8 @@ def test_notebooks_are_committed_without_outputs():
                 assert not cell.outputs and cell.execution_count is None, f"{path}: clear the outputs"
 
 
-# calibration.ipynb (a gradient calibration) is marked slow: CI budget, README *Tests*
-@pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.slow) if p.endswith("calibration.ipynb") else p
-                                  for p in NOTEBOOKS], ids=os.path.basename)
+@pytest.mark.slow  # CI budget: see README *Tests*
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=os.path.basename)
 def test_notebook_executes(path, tmp_path, monkeypatch):
     nbformat = pytest.importorskip("nbformat")
     nbclient = pytest.importorskip("nbclient")

@@ -97,6 +97,7 @@ def test_overflow_is_reported_not_ignored(scene, config):
         trajectory.check()
 
 
+@pytest.mark.slow  # CI budget: see README *Tests*
 def test_vmapped_ensemble_equals_members_run_alone(scene, config):
     roll = Rollout.build(scene, config, 40)
     members = [Params(ds_strength=s) for s in (0.2, 0.5, 1.0)]

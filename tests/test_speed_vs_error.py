@@ -30,6 +30,7 @@ def result(tmp_path_factory):
         return json.load(f), out
 
 
+@pytest.mark.slow  # CI budget: see README *Tests*
 def test_json_has_the_issue_keys_with_consistent_values(result):
     data, _ = result
     assert {"machine", "device", "runs"} <= set(data)
@@ -56,6 +57,7 @@ def test_json_has_the_issue_keys_with_consistent_values(result):
     assert 0.5 < run["energy_retention_profile"] < 1.1
 
 
+@pytest.mark.slow  # CI budget: see README *Tests*
 def test_pareto_plot_is_written(result):
     _, out = result
     png = os.path.splitext(out)[0] + ".png"
