@@ -16,8 +16,8 @@ FLAGS = ("hs", "hl", "ecs", "gc", "ds")
 ALL = [Schemes(**dict(zip(FLAGS, bits)), kernel=kernel)
        for bits in itertools.product([False, True], repeat=5) for kernel in ("standard", "wendland")]
 SAMPLE = [s for s in ALL if s.label not in PRESETS][::6][:9]
-PRESETS_AND_SAMPLE = [Schemes.parse(p) for p in PRESETS] + SAMPLE
-FAST = [Schemes.parse(p) for p in PRESETS] + [pytest.param(s, marks=pytest.mark.slow) for s in SAMPLE]
+FAST = ([pytest.param(Schemes.parse(p), id=p) for p in PRESETS]
+        + [pytest.param(s, id=s.label, marks=pytest.mark.slow) for s in SAMPLE])
 
 
 def run_small(schemes):
@@ -36,7 +36,7 @@ def check(schemes):
     assert ke_per_mass < 0.05 * gH
 
 
-@pytest.mark.parametrize("schemes", FAST, ids=[s.label for s in PRESETS_AND_SAMPLE])
+@pytest.mark.parametrize("schemes", FAST)
 def test_combination_runs(schemes):
     check(schemes)
 
