@@ -18,10 +18,43 @@
 from __future__ import annotations
 
 import dataclasses
+import importlib
+import importlib.util
+import sys
+import types
 
 import jax.numpy as jnp
 import numpy as np
-from jax_md import partition, space
+
+
+def _import_jax_md_partition() -> tuple[types.ModuleType, types.ModuleType]:
+    """``jax_md.partition`` and ``jax_md.space`` without running ``jax_md/__init__.py``.
+
+    That file imports all of jax-md, and ``jax_md.rigid_body`` runs jitted code at import
+    time: measured 12 of the 15 s that ``import mpsjax`` took on the 2-core CI machine (3.5 s
+    without it), paid again by every ``mpsjax`` process. The two submodules are loaded under a
+    stand-in package that is dropped again at once, so a later ``import jax_md`` runs the real
+    ``__init__``, which then reuses these submodules.
+    """
+    if "jax_md" in sys.modules:
+        from jax_md import partition, space
+
+        return partition, space
+    spec = importlib.util.find_spec("jax_md")
+    if spec is None or spec.submodule_search_locations is None:
+        raise ImportError("mpsjax needs jax-md (pip install jax-md)")
+    stand_in = types.ModuleType("jax_md")
+    stand_in.__path__ = list(spec.submodule_search_locations)
+    sys.modules["jax_md"] = stand_in
+    try:
+        partition = importlib.import_module("jax_md.partition")
+        space = importlib.import_module("jax_md.space")
+    finally:
+        del sys.modules["jax_md"]
+    return partition, space
+
+
+partition, space = _import_jax_md_partition()
 
 
 @dataclasses.dataclass(frozen=True)
