@@ -25,7 +25,8 @@ sys.path.insert(0, HERE)
 from standing_wave import PRESETS  # noqa: E402
 
 KEYS = ("status", "steps", "gauges", "a_over_h", "crest_time", "celerity", "celerity_theory",
-        "celerity_theory_measured", "decay_vs_keulegan", "a_over_h_keulegan_9m", "cg_iterations_mean")
+        "celerity_theory_measured", "decay_vs_keulegan", "a_over_h_keulegan_9m", "still_level", "a_over_h_above_still",
+        "decay_vs_keulegan_above_still", "cg_iterations_mean")
 
 
 def main() -> None:

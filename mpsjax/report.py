@@ -295,6 +295,10 @@ def solitary_wave(data: dict[str, Any]) -> dict[str, Any]:
       ``T_p/2 + x/c``, plus ``3/kappa`` of its tail) are left out, as are records still
       rising at the end: their maximum would be still-water noise or a half-arrived front;
     * ``a_over_h``: the gauge's largest height above the still depth, over h;
+    * ``still_level``: the gauge's mean height over the 0.2 s before the theoretical front
+      (1 % of H) arrives, and ``a_over_h_above_still`` the crest above that level, over h:
+      a lattice that expands or settles before the wave arrives shifts ``a_over_h`` by the
+      same amount at every gauge, which the second measure removes;
     * ``crest_time``: the centroid in time of the top half of the peak;
     * ``celerity``: least-squares slope of gauge position against crest time (needs 2
       gauges), with ``celerity_theory = sqrt(g (h + H))`` for the target H and for the
@@ -302,22 +306,22 @@ def solitary_wave(data: dict[str, Any]) -> dict[str, Any]:
     * ``decay_vs_keulegan``: a/h at the 9 m gauge over Keulegan's laminar prediction
       from the 1 m value (2-D, bed only; benchmarks.md 2.4), when both gauges exist.
     """
-    from .theory import keulegan_ratio
+    from .theory import GoringPaddle, keulegan_ratio
 
     attrs = data["attrs"]
     info = attrs["scene_info"]
     g, h, H = float(attrs["g"]), float(info["depth"]), float(info["height"])
+    paddle = GoringPaddle(height=H, depth=h, g=g)
     nu = float(attrs["params"]["viscosity"])
     t = data["probes/time"]
     out = _common(data)
     out["height_ratio_target"] = H / h
-    gauges, a_over_h, crest_time = [], [], []
+    gauges, a_over_h, crest_time, still_level = [], [], [], []
     for x in info["gauges"]:
         key = f"probes/height_x{x:.3f}"
         if key not in data or not len(t):
             continue
-        passed = 0.5 * float(info["paddle_duration"]) + (x + 3.0 / float(info["kappa"])) / float(info["celerity"])
-        if t[-1] < passed - 0.01:  # (10 ms: the scene's default t_end is this time rounded)
+        if t[-1] < paddle.passed_time(x) - 0.01:  # (10 ms: the scene's default t_end is this time rounded)
             continue
         eta = data[key] - h
         k = int(np.argmax(eta))
@@ -333,11 +337,15 @@ def solitary_wave(data: dict[str, Any]) -> dict[str, Any]:
             hi_k += 1
         window = slice(lo_k, hi_k + 1)
         tk = float(np.sum(t[window] * eta[window]) / np.sum(eta[window]))
+        before = (t > paddle.front_time(x) - 0.2) & (t <= paddle.front_time(x))
         gauges.append(float(x))
         a_over_h.append(float(eta[k] / h))
         crest_time.append(float(tk))
+        still_level.append(float(np.mean(data[key][before])) if before.any() else h)
     out["gauges"] = gauges
     out["a_over_h"] = a_over_h
+    out["still_level"] = still_level
+    out["a_over_h_above_still"] = [a - (s - h) / h for a, s in zip(a_over_h, still_level)]
     out["crest_time"] = crest_time
     out["celerity"] = float(np.polyfit(crest_time, gauges, 1)[0]) if len(gauges) >= 2 else None
     out["celerity_theory"] = math.sqrt(g * (h + H))
@@ -347,6 +355,8 @@ def solitary_wave(data: dict[str, Any]) -> dict[str, Any]:
         predicted = a1 * float(keulegan_ratio(a1, 8.0, h, nu=nu, g=g))
         out["a_over_h_keulegan_9m"] = predicted
         out["decay_vs_keulegan"] = a9 / predicted
+        b1, b9 = (out["a_over_h_above_still"][gauges.index(x)] for x in (1.0, 9.0))
+        out["decay_vs_keulegan_above_still"] = b9 / (b1 * float(keulegan_ratio(b1, 8.0, h, nu=nu, g=g)))
     return out
 
 

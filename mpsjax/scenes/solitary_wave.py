@@ -48,7 +48,7 @@ def solitary_wave(height_ratio: float = 0.3, depth: float = 0.1, length: float =
     lo = (lo[0], lo[1])
     c = paddle.celerity
     xs = np.arange(gauge_spacing, length - 0.5 + 1e-9, gauge_spacing)
-    t_end = 0.5 * paddle.duration + (xs[-1] + 3.0 / paddle.kappa) / c
+    t_end = paddle.passed_time(float(xs[-1]))
     scene = Scene(
         name="solitary-wave", position=position, velocity=0 * position, kind=kind, l0=dx,
         domain_lo=lo, domain_hi=hi, rho=rho, g=g, motion=GoringPiston(paddle), moving=moving,

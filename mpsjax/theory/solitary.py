@@ -223,6 +223,20 @@ class GoringPaddle:
         """Duration ``T_p = (2/(kappa c)) (theta0 + H/h)`` [s] (Goring: theta0 = 3.8)."""
         return 2.0 / (self.kappa * self.celerity) * (self.theta0 + self.height / self.depth)
 
+    def passed_time(self, x: float) -> float:
+        """Time [s] by which the theoretical wave has passed a gauge at ``x`` [m].
+
+        The crest leaves the paddle at about ``T_p/2`` and travels at ``c``; ``3/kappa``
+        behind it the elevation is below 1 % of ``H`` (``sech^2(3) = 0.0099``):
+        ``t = T_p/2 + (x + 3/kappa)/c``.
+        """
+        return 0.5 * self.duration + (x + 3.0 / self.kappa) / self.celerity
+
+    def front_time(self, x: float) -> float:
+        """Time [s] at which the theoretical wave reaches 1 % of ``H`` at ``x`` [m]:
+        ``t = T_p/2 + (x - 3/kappa)/c`` (see :meth:`passed_time`)."""
+        return 0.5 * self.duration + (x - 3.0 / self.kappa) / self.celerity
+
     @property
     def max_velocity(self) -> float:
         """Peak paddle velocity ``c H/(h + H)`` [m/s] (at ``chi = 0``)."""
