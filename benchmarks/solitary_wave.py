@@ -9,6 +9,7 @@ preset's gauge records).
 
     python benchmarks/solitary_wave.py --dx 0.01 --length 10.5 --t-end 9.5   # the seed's gauges 1-9 m (~40 min a preset on CPU)
     python benchmarks/solitary_wave.py --dx 0.01 --length 4 --presets MPS-HS-HL-ECS-GC,MPS-HS-HL-ECS-GC-DS
+    python benchmarks/solitary_wave.py ... --presets MPS-HS-HL-ECS-GC --variant "--gradient cmps --mixed-source"
 """
 
 from __future__ import annotations
@@ -20,10 +21,13 @@ import platform
 import subprocess
 import sys
 
+import numpy as np
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 from standing_wave import PRESETS  # noqa: E402
 
+DEPTH = 0.1  # the scene's still depth h (m)
 KEYS = ("status", "steps", "gauges", "a_over_h", "crest_time", "celerity", "celerity_theory",
         "celerity_theory_measured", "decay_vs_keulegan", "a_over_h_keulegan_9m", "still_level", "a_over_h_above_still",
         "decay_vs_keulegan_above_still", "cg_iterations_mean")
@@ -36,6 +40,8 @@ def main() -> None:
     ap.add_argument("--height-ratio", type=float, default=0.3)
     ap.add_argument("--t-end", type=float, default=None, help="end time, s (default: the scene's)")
     ap.add_argument("--presets", default=",".join(PRESETS))
+    ap.add_argument("--variant", default="", help="extra `mpsjax run` scheme options, e.g. '--gradient cmps'; "
+                    "rows are keyed by preset and variant")
     ap.add_argument("--reuse", action="store_true",
                     help="do not run where the HDF5 run exists: only recompute its row (the report changed)")
     ap.add_argument("--out", default=os.path.join(HERE, "results", "solitary_wave.json"))
@@ -50,14 +56,17 @@ def main() -> None:
             old = json.load(f)
         rows, records = old["runs"], old.get("records", {})
     for preset in args.presets.split(","):
-        path = os.path.join(runs_dir, f"solitary_{preset}_dx{args.dx}_L{args.length}.h5")
+        tag = args.variant.replace("--", "").replace(" ", "")
+        path = os.path.join(runs_dir, f"solitary_{preset}{tag}_dx{args.dx}_L{args.length}.h5")
         cmd = [sys.executable, "-m", "mpsjax.cli", "run", "solitary-wave", "--schemes", preset, "--dx", str(args.dx),
                "--length", str(args.length), "--height-ratio", str(args.height_ratio), "--out", path, "--no-progress"]
         if args.t_end is not None:
             cmd += ["--t-end", str(args.t_end)]
-        key = (preset, args.dx, args.length)
-        previous = [r for r in rows if (r["preset"], r["dx"], r["length"]) == key]
-        row = {"preset": preset, "dx": args.dx, "length": args.length, "height_ratio": args.height_ratio}
+        cmd += args.variant.split()
+        key = (preset, args.variant, args.dx, args.length)
+        previous = [r for r in rows if _key(r) == key]
+        row = {"preset": preset, "variant": args.variant, "dx": args.dx, "length": args.length,
+               "height_ratio": args.height_ratio}
         if args.reuse and os.path.exists(path) and previous:
             row.update({k: previous[0][k] for k in ("returncode", "summary")})
         else:
@@ -72,9 +81,9 @@ def main() -> None:
             data = io.read(path)
             t = data["probes/time"]
             every = max(1, len(t) // 1500)
-            records[f"{preset} dx{args.dx} L{args.length}"] = {"time": t[::every].tolist(),
+            records[f"{_label(row)} dx{args.dx} L{args.length}"] = {"time": t[::every].tolist(),
                                                                **{f"{x:g}": data[f"probes/height_x{x:.3f}"][::every].tolist() for x in m["gauges"]}}
-        rows = [r for r in rows if (r["preset"], r["dx"], r["length"]) != key] + [row]
+        rows = [r for r in rows if _key(r) != key] + [row]
         print(json.dumps(row), flush=True)
         machine = {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version()}
         with open(args.out, "w") as f:
@@ -83,18 +92,32 @@ def main() -> None:
         print("wrote", args.out, flush=True)
 
 
+def _key(row: dict) -> tuple:
+    return row["preset"], row.get("variant", ""), row["dx"], row["length"]
+
+
+def _label(row: dict) -> str:
+    return f"{row['preset']} {row.get('variant', '')}".strip()
+
+
 def plot(rows, records, out) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from mpsjax.theory import keulegan_ratio
+
     fig, axes = plt.subplots(1, 2, figsize=(14, 4.5))
     for r in rows:
         if r.get("gauges"):
-            axes[0].plot(r["gauges"], r["a_over_h"], "o-", label=f"{r['preset']} (dx {r['dx']}, L {r['length']} m)")
+            line, = axes[0].plot(r["gauges"], r["a_over_h"], "o-", label=f"{_label(r)} (dx {r['dx']}, L {r['length']} m)")
+            if 1.0 in r["gauges"] and r.get("a_over_h_keulegan_9m"):  # Keulegan's decay from the 1 m crest
+                a1, x = r["a_over_h"][r["gauges"].index(1.0)], np.linspace(1.0, max(r["gauges"]), 50)
+                axes[0].plot(x, a1 * keulegan_ratio(a1, x - 1.0, DEPTH), ":", color=line.get_color(), lw=1)
     if rows:
         axes[0].axhline(rows[0]["height_ratio"], color="k", ls="--", lw=0.7, label="target H/h")
+    axes[0].plot([], [], "k:", lw=1, label="Keulegan's laminar decay from the 1 m crest")
     axes[0].set_xlabel("gauge position (m)")
     axes[0].set_ylabel("a/h")
     axes[0].legend(fontsize=7)

@@ -12,6 +12,8 @@ in about 20 minutes on 2 CPU cores (recorded in ``sizes``):
   ``clamp_negative=False`` (benchmarks.md 5.3). Metric: ``|L(t)/L(0) - 1|`` at the end or
   at the last good frame. Also ``kinetic_ratio`` and ``detached_fraction``.
 * ``rotating-patch-shifting``: the same with particle shifting on, dt factor 1 only.
+* ``rotating-patch-tic`` (and ``-tic-shifting``): the same with the tensile instability
+  control of Sun et al. 2018 (``gradient="tic"``), dt factor 1 only.
 * ``rotating-patch-pmin``: the same with the preset's p_min gradient, dt factor 1 only.
 * ``hydrostatic-perturbed``: tank 0.24 x 0.24 m, dx = 0.03 m, positions perturbed by
   0.05 dx (seed 0), 20 s, default dt 5e-3 s (0.17 dx). Metric: late/early mean kinetic
@@ -54,6 +56,10 @@ SIZES = {
                            gradient="cmps"),
     "rotating-patch-shifting": dict(scene=dict(side=1.0, omega=1.0, dx=0.05), t_end=5.0, output_every=0.25,
                                     gradient="cmps", shifting=True, dt_factors=(1.0,)),
+    "rotating-patch-tic": dict(scene=dict(side=1.0, omega=1.0, dx=0.05), t_end=5.0, output_every=0.25,
+                               gradient="tic", dt_factors=(1.0,)),
+    "rotating-patch-tic-shifting": dict(scene=dict(side=1.0, omega=1.0, dx=0.05), t_end=5.0, output_every=0.25,
+                                        gradient="tic", shifting=True, dt_factors=(1.0,)),
     "rotating-patch-pmin": dict(scene=dict(side=1.0, omega=1.0, dx=0.05), t_end=5.0, output_every=0.25,
                                 gradient="pmin", dt_factors=(1.0,)),
     "hydrostatic-perturbed": dict(scene=dict(width=0.24, depth=0.24, dx=0.03, perturbation=0.05, seed=0),

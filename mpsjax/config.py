@@ -42,7 +42,7 @@ def _check(condition: bool, field: str, reason: str) -> None:
 
 # --------------------------------------------------------------------------- schemes
 
-GRADIENTS = ("pmin", "cmps", "difference")
+GRADIENTS = ("pmin", "cmps", "difference", "tic")
 
 SCHEME_FLAGS = {"HS": "hs", "HL": "hl", "ECS": "ecs", "GC": "gc", "DS": "ds"}
 
@@ -77,7 +77,11 @@ class Schemes:
             ``p_hat``-subtracted numerator of Khayyer & Gotoh 2008 as restated in
             schemes.md gives no force for a linear field and is not offered) or
             ``"difference"`` (``p_j - p_i``: exact for linear fields, no repulsion at all;
-            meant for use with ``shifting``, which then keeps the particles ordered).
+            meant for use with ``shifting``, which then keeps the particles ordered) or
+            ``"tic"`` (tensile instability control, Sun et al. 2018, CMAME 345: the
+            midpoint numerator ``p_i + p_j`` where ``p_i >= 0`` or ``i`` is on the free
+            surface, ``p_j - p_i`` for an interior particle in tension, whose pair forces
+            then cannot turn attractive and clump it; for ``clamp_negative=False``).
         mixed_source: with ``hs``, add the PND-error term of the standard source,
             ``-gamma_m (rho/dt^2)(n* - n0)/n0`` with ``gamma_m`` =
             ``params.mixed_relaxation`` (a mixed source in the spirit of Tanaka &

@@ -176,7 +176,8 @@ class Model:
 
     def _pressure_gradient(self, pr, p, kind, surface, difference_only: bool = False) -> Float[Array, "n 2"]:
         """``grad p``: p_min form ``(d/n0) sum (p_j - p_hat_i) r_ij/r^2 w``, the
-        midpoint form (numerator ``p_i + p_j``) or the plain difference ``p_j - p_i``;
+        midpoint form (numerator ``p_i + p_j``), the plain difference ``p_j - p_i`` or the
+        tensile-instability-controlled midpoint form (``tic``);
         ``difference_only`` keeps ``p_j - p_i`` of the p_min numerator
         (the energy budget's split of the p_min term ``p_i - p_hat_i``)."""
         s = self.config.schemes
@@ -197,6 +198,9 @@ class Model:
             # (p_i + p_j) - (p_hat_i + p_hat_j) cancels a linear field in the interior
             # (p - p_hat is constant there): measured, a hydrostatic column free-falls.
             diff = p[:, None] + p_j
+            if s.gradient == "tic":  # Sun et al. 2018: difference form for interior tension
+                tension = (p < 0) & ~surface
+                diff = jnp.where(tension[:, None], p_j - p[:, None], diff)
         diff = jnp.where(w > 0, diff, 0.0)
         grad = operators.gradient(pr, diff, w, n0)
         if s.gc:
