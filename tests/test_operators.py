@@ -200,3 +200,35 @@ def test_mixed_source_corrects_a_compression_at_rest(mixed):
         assert float(new.pressure[centre]) > 0.0
     else:
         assert abs(float(new.pressure[centre])) < 1e-9
+
+
+def _gradient_in_uniform_tension(gradient: str):
+    """grad p on the 21 x 21 block with positions jittered by 0.1 l0, p = -1 kPa on every
+    particle but the outer ring (the free surface, p = 0), at the particles 3 l0 or more
+    inside (beyond re_grad = 2.1 l0 of the ring)."""
+    scene, model = _still_block_model(Schemes(gradient=gradient, clamp_negative=False))
+    pos = np.asarray(scene.position) + 0.1 * L0 * np.random.default_rng(1).uniform(-1, 1, scene.position.shape)
+    position = jnp.asarray(pos)
+    kind = jnp.asarray(scene.kind)
+    pr = operators.pairs(position, model.search.allocate(position).idx)
+    surface = jnp.asarray(np.any(np.abs(np.asarray(scene.position)) > 9.5 * L0, axis=1))  # the outer ring
+    p = jnp.where(surface, 0.0, -1000.0)
+    grad = np.asarray(model._pressure_gradient(pr, p, kind, surface))
+    inside = np.all(np.abs(np.asarray(scene.position)) <= 7 * L0, axis=1)
+    return grad[inside], pos, inside
+
+
+def test_tensile_instability_control_exerts_no_force_in_uniform_tension():
+    """Sun et al. 2018: in uniform tension the midpoint numerator 2p sum r_ij w/r^2 of a
+    disordered lattice pulls each particle towards its closest neighbours (the tensile
+    instability that clumps the rotating patch); the difference form that TIC uses for
+    interior particles in tension gives no force at all (round-off)."""
+    tic, _, _ = _gradient_in_uniform_tension("tic")
+    midpoint, pos, inside = _gradient_in_uniform_tension("cmps")
+    assert np.abs(tic).max() < 1e-9 * 1000 / L0
+    # the midpoint force -grad p points towards the nearest neighbour for most particles
+    d = np.linalg.norm(pos[:, None] - pos[None], axis=-1)
+    np.fill_diagonal(d, np.inf)
+    towards = pos[np.argmin(d, axis=1)][inside] - pos[inside]
+    assert np.mean(np.sum(-midpoint * towards, axis=1) > 0) > 0.8
+    assert np.abs(midpoint).max() > 1e3 * np.abs(tic).max()
