@@ -51,17 +51,13 @@ from mpsjax import PRESETS, Config, ConfigError, Schemes, SimulationError, diagn
 HERE = os.path.dirname(os.path.abspath(__file__))
 DT_FACTORS = (0.5, 1.0, 2.0)
 
+PATCH = dict(scene=dict(side=1.0, omega=1.0, dx=0.05), t_end=5.0, output_every=0.25)
 SIZES = {
-    "rotating-patch": dict(scene=dict(side=1.0, omega=1.0, dx=0.05), t_end=5.0, output_every=0.25,
-                           gradient="cmps"),
-    "rotating-patch-shifting": dict(scene=dict(side=1.0, omega=1.0, dx=0.05), t_end=5.0, output_every=0.25,
-                                    gradient="cmps", shifting=True, dt_factors=(1.0,)),
-    "rotating-patch-tic": dict(scene=dict(side=1.0, omega=1.0, dx=0.05), t_end=5.0, output_every=0.25,
-                               gradient="tic", dt_factors=(1.0,)),
-    "rotating-patch-tic-shifting": dict(scene=dict(side=1.0, omega=1.0, dx=0.05), t_end=5.0, output_every=0.25,
-                                        gradient="tic", shifting=True, dt_factors=(1.0,)),
-    "rotating-patch-pmin": dict(scene=dict(side=1.0, omega=1.0, dx=0.05), t_end=5.0, output_every=0.25,
-                                gradient="pmin", dt_factors=(1.0,)),
+    "rotating-patch": dict(PATCH, gradient="cmps"),
+    "rotating-patch-shifting": dict(PATCH, gradient="cmps", shifting=True, dt_factors=(1.0,)),
+    "rotating-patch-tic": dict(PATCH, gradient="tic", dt_factors=(1.0,)),
+    "rotating-patch-tic-shifting": dict(PATCH, gradient="tic", shifting=True, dt_factors=(1.0,)),
+    "rotating-patch-pmin": dict(PATCH, gradient="pmin", dt_factors=(1.0,)),
     "hydrostatic-perturbed": dict(scene=dict(width=0.24, depth=0.24, dx=0.03, perturbation=0.05, seed=0),
                                   t_end=20.0, output_every=1.0, dt=5e-3),
     "dam-break": dict(scene=dict(dx=0.0146), t_end=0.6, output_every=0.05),

@@ -10,8 +10,9 @@ DEPTH, HEIGHT, NU, G = 0.1, 0.03, 1e-6, 9.81
 
 
 def solitary_record(level_offset: float) -> dict:
-    """Gauges at 1..9 m recording KdV crests that decay exactly as Keulegan predicts,
-    riding on a still level raised by ``level_offset`` (m), sampled every 1 ms."""
+    """Gauges at 1..9 m recording sech^2 crests (the target wave's width kappa) whose
+    heights decay exactly as Keulegan predicts, riding on a still level raised by
+    ``level_offset`` (m), sampled every 1 ms."""
     paddle = GoringPaddle(height=HEIGHT, depth=DEPTH, g=G)
     gauges = [float(x) for x in range(1, 10)]
     t = np.arange(0.0, paddle.passed_time(gauges[-1]) + 0.05, 1e-3)
@@ -34,8 +35,8 @@ def solitary_record(level_offset: float) -> dict:
 
 def test_solitary_decay_against_keulegan_is_one_for_a_keulegan_wave():
     m = report.solitary_wave(solitary_record(level_offset=0.0))
-    # 1 ms sampling puts the sampled crest within kappa c dt/2 = 0.009 in phase of the
-    # true one: a relative height error below 1e-4
+    # 1 ms sampling puts the sampled crest within kappa c dt/2 = 0.003 in phase of the
+    # true one: a relative height error below 1e-5
     assert m["decay_vs_keulegan"] == pytest.approx(1.0, abs=1e-3)
     assert m["a_over_h"][0] == pytest.approx(HEIGHT / DEPTH, rel=1e-3)
     assert m["celerity"] == pytest.approx(np.sqrt(G * (DEPTH + HEIGHT)), rel=1e-3)
