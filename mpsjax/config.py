@@ -206,6 +206,16 @@ PARAM_NAMES = tuple(f.name for f in dataclasses.fields(Params))
 # --------------------------------------------------------------------------- config
 
 
+MULTIGRID_MIN_PARTICLES = 2000
+"""Particle count from which ``cg_preconditioner="auto"`` picks the multigrid V-cycle.
+
+Measured (2-core CPU, MPS-HS-HL-ECS-GC-DS, float64, cg_tol 1e-8, ms per step Jacobi /
+multigrid): hydrostatic tank 760 particles 11.1 / 12.2, standing wave 1,216 particles
+18.4 / 34.7, dam break 2,464 particles 32 / 16 on 2026-12-15 and 41 / 51 on 2026-12-16,
+9,198 particles 195 / 81 and 278 / 240. Below 2k Jacobi was faster on both days.
+"""
+
+
 @dataclasses.dataclass(frozen=True)
 class Config:
     """Static solver settings. Radii and distances are ratios of the spacing ``l0``.
@@ -226,8 +236,10 @@ class Config:
         surface_count_beta: ... and the neighbour count ``N < beta_N N0`` (polymps).
         cg_tol: relative residual ``||b - A p|| / ||b||`` at which CG stops.
         cg_maxiter: CG iterations before the step is reported as non-converged.
-        cg_preconditioner: ``"multigrid"`` (default: a V-cycle of :mod:`mpsjax.multigrid`),
-            ``"jacobi"`` (diagonal) or ``"none"`` (plain CG; for measurement).
+        cg_preconditioner: ``"auto"`` (default: ``"jacobi"`` below
+            :data:`MULTIGRID_MIN_PARTICLES` particles, ``"multigrid"`` from there on),
+            ``"multigrid"`` (a V-cycle of :mod:`mpsjax.multigrid`), ``"jacobi"``
+            (diagonal) or ``"none"`` (plain CG; for measurement).
         cg_warm_start: start CG from the previous step's pressure (default) or from zero.
         collision_distance: the collision model acts on approaching pairs closer than
             this (ratio of l0).
@@ -261,7 +273,7 @@ class Config:
     surface_count_beta: float = 0.85
     cg_tol: float = 1e-8
     cg_maxiter: int = 1000
-    cg_preconditioner: str = "multigrid"
+    cg_preconditioner: str = "auto"
     cg_warm_start: bool = True
     collision_distance: float = 0.5
     restitution: float = 0.2
@@ -293,8 +305,8 @@ class Config:
                f"must be in (0, 1], got {self.surface_count_beta}")
         _check(0 < self.cg_tol < 1, "cg_tol", f"must be in (0, 1), got {self.cg_tol}")
         _check(self.cg_maxiter >= 1, "cg_maxiter", f"must be >= 1, got {self.cg_maxiter}")
-        _check(self.cg_preconditioner in ("jacobi", "multigrid", "none"), "cg_preconditioner",
-               f"must be 'jacobi', 'multigrid' or 'none', got {self.cg_preconditioner!r}")
+        _check(self.cg_preconditioner in ("auto", "jacobi", "multigrid", "none"), "cg_preconditioner",
+               f"must be 'auto', 'jacobi', 'multigrid' or 'none', got {self.cg_preconditioner!r}")
         _check(0 < self.collision_distance < 1, "collision_distance",
                f"must be in (0, 1) l0, got {self.collision_distance}")
         _check(0 <= self.restitution <= 1, "restitution", f"must be in [0, 1], got {self.restitution}")
@@ -315,6 +327,12 @@ class Config:
 
     def replace(self, **changes: Any) -> "Config":
         return dataclasses.replace(self, **changes)
+
+    def for_particles(self, n: int) -> "Config":
+        """This configuration with ``cg_preconditioner="auto"`` resolved for ``n`` particles."""
+        if self.cg_preconditioner != "auto":
+            return self
+        return self.replace(cg_preconditioner="multigrid" if n >= MULTIGRID_MIN_PARTICLES else "jacobi")
 
     def to_dict(self) -> dict[str, Any]:
         out = dataclasses.asdict(self)

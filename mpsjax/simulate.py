@@ -169,6 +169,7 @@ def simulate(
     params = params or Params()
     validate(scene, config)
     model = Model.build(scene, config)
+    config = model.config  # "auto" settings resolved for this scene
     state = model.initial_state(scene)
     budget_names = model.budget_names if config.budget else ()
     writer = None

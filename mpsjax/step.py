@@ -92,6 +92,7 @@ class Model:
 
     @classmethod
     def build(cls, scene: Scene, config: Config) -> "Model":
+        config = config.for_particles(scene.n)
         s = config.schemes
         l0 = scene.l0
         re_pnd, re_grad, re_lap = config.re_pnd * l0, config.re_grad * l0, config.re_lap * l0

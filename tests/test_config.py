@@ -45,3 +45,12 @@ def test_config_round_trips_through_json():
     import json
 
     assert Config.from_dict(json.loads(c.to_json())) == c
+
+
+def test_auto_preconditioner_switches_to_multigrid_at_the_measured_crossover():
+    from mpsjax.config import MULTIGRID_MIN_PARTICLES
+
+    auto = Config()
+    assert auto.for_particles(MULTIGRID_MIN_PARTICLES - 1).cg_preconditioner == "jacobi"
+    assert auto.for_particles(MULTIGRID_MIN_PARTICLES).cg_preconditioner == "multigrid"
+    assert Config(cg_preconditioner="multigrid").for_particles(10).cg_preconditioner == "multigrid"
