@@ -7,6 +7,7 @@ the second-order theory, and wave energy against time).
 
     python benchmarks/standing_wave.py --dx 0.02 --t-end 10
     python benchmarks/standing_wave.py --dx 0.01 --t-end 10 --out benchmarks/results/standing_wave_dx0.01.json
+    python benchmarks/standing_wave.py ... --budget   # also the energy budget (J/m added by each mechanism)
 """
 
 from __future__ import annotations
@@ -44,6 +45,7 @@ def main() -> None:
     ap.add_argument("--presets", default=",".join(PRESETS))
     ap.add_argument("--hl-form", default="normalised", choices=["normalised", "published"])
     ap.add_argument("--out", default=os.path.join(HERE, "results", "standing_wave.json"))
+    ap.add_argument("--budget", action="store_true", help="record the energy budget (about 15 %% slower)")
     args = ap.parse_args()
     os.makedirs(os.path.join(HERE, "results", "runs"), exist_ok=True)
     from mpsjax import report
@@ -51,13 +53,16 @@ def main() -> None:
     rows, series = [], {}
     for preset in args.presets.split(","):
         path = os.path.join(HERE, "results", "runs", f"standing_wave_{preset}_{args.hl_form}_dx{args.dx}.h5")
-        proc = run_preset(preset, args.dx, args.t_end, path, dt=args.dt, hl_form=args.hl_form)
+        proc = run_preset(preset, args.dx, args.t_end, path, dt=args.dt, hl_form=args.hl_form,
+                          extra=["--budget"] if args.budget else [])
         line = [ln for ln in proc.stdout.splitlines() if "particle-steps/s" in ln]
         row = {"preset": preset, "hl_form": args.hl_form, "dx": args.dx, "t_end": args.t_end, "returncode": proc.returncode,
                "stderr": proc.stderr.strip().splitlines()[-1] if proc.returncode else ""}
         if os.path.exists(path):
             m = report.report(path)
             row.update({k: m.get(k) for k in KEYS})
+            if "budget" in m:
+                row["budget"] = m["budget"]
             row["summary"] = line[0].strip() if line else ""
             series[preset] = {k: m[k] for k in ("time", "elevation_centre", "elevation_theory", "frame_time",
                                                 "wave_energy_ratio")}
