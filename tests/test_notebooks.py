@@ -1,7 +1,8 @@
 """Every notebook in notebooks/ runs top to bottom without error (each checks physics with asserts).
 
-The notebooks are small (coarse dx, about a second of simulated time): about 20 s
-(quickstart) and 70 s (schemes) on the 2-core CI machine.
+The notebooks are small (coarse dx, about a second of simulated time), but compiling
+dominates: 62 s (quickstart), 133 s (schemes: 7 presets, 7 compiles) and 161 s
+(calibration) on the 2-core CI machine on 2026-12-16, so they run under ``-m slow``.
 """
 
 import glob
