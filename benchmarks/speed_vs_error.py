@@ -48,7 +48,7 @@ nothing else using the cores, since the timings are the point):
   python benchmarks/speed_vs_error.py                       # dx 0.02, 0.01 x 7 presets, t_end 2.5 s
   python benchmarks/speed_vs_error.py --dx 0.02,0.01,0.005  # adds the 21,760-particle runs
 
-wall time on the 2-core CI CPU (float64, multigrid CG): measured at dx 0.04 and 0.02
+wall time on the 2-core CI CPU (float64, multigrid CG before the "auto" default): measured at dx 0.04 and 0.02
 (benchmarks/results/speed_vs_error.json, 1.4e5-1.8e5 particle-steps/s), estimated beyond
 from the profile (benchmarks/results/profile.md: ~1.1e5 particle-steps/s at 5k-40k):
   dx 0.04  :    605 particles,  2,500 steps, about 12 s per preset   ->  ~1.5 min (measured)
@@ -92,6 +92,7 @@ def measure(preset: str, dx: float, t_end: float, path: str, dt: float | None = 
     m = report.report(path)
     with h5py.File(path, "r") as f:
         solver = dict(f["solver"].attrs)
+        preconditioner = json.loads(f.attrs["config"])["cg_preconditioner"]  # "auto" resolved
     wall, compile_s = float(solver.get("wall_time_s", float("nan"))), float(solver.get("compile_time_s", 0.0))
     run_s = wall - compile_s
     simulated = m["t_end"]
@@ -100,6 +101,7 @@ def measure(preset: str, dx: float, t_end: float, path: str, dt: float | None = 
         "steps": m["steps"], "simulated_time_s": simulated, "wall_time_s": wall, "compile_time_s": compile_s,
         "particle_steps_per_second": m["particles"] * m["steps"] / run_s if run_s > 0 else None,
         "wall_per_simulated_second": run_s / simulated if simulated > 0 else None,
+        "preconditioner": preconditioner,
         "cg_iterations_mean": m["cg_iterations_mean"], "cg_iterations_max": m["cg_iterations_max"],
         "rms_error_3T": m["rms_error_3T"], "rms_window_complete": simulated >= 3 * PERIOD - 1e-9,
         "energy_retention": m["energy_retention"], "energy_retention_profile": m["energy_retention_profile"],
