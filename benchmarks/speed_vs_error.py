@@ -48,14 +48,15 @@ nothing else using the cores, since the timings are the point):
   python benchmarks/speed_vs_error.py                       # dx 0.02, 0.01 x 7 presets, t_end 2.5 s
   python benchmarks/speed_vs_error.py --dx 0.02,0.01,0.005  # adds the 21,760-particle runs
 
-wall time on the 2-core CI CPU (float64, multigrid CG before the "auto" default): measured at dx 0.04 and 0.02
-(benchmarks/results/speed_vs_error.json, 1.4e5-1.8e5 particle-steps/s), estimated beyond
-from the profile (benchmarks/results/profile.md: ~1.1e5 particle-steps/s at 5k-40k):
-  dx 0.04  :    605 particles,  2,500 steps, about 12 s per preset   ->  ~1.5 min (measured)
-  dx 0.02  :  1,754 particles,  5,000 steps, about 55 s per preset   ->  ~7 min (measured)
-  dx 0.01  :  5,920 particles, 10,000 steps, about 9 min per preset  ->  ~1 h
-  dx 0.005 : 21,760 particles, 20,000 steps, about 70 min per preset ->  ~8 h (hence optional)
-default matrix: about 70 minutes. A quick look: --dx 0.05 --presets MPS-HS-HL-ECS-GC-DS --t-end 0.3
+wall time on the 2-core CI CPU (float64, CG at 1e-8, "auto" preconditioner): measured at
+dx 0.04 and 0.02 (benchmarks/results/speed_vs_error.json; 5.7e4-6.8e4 particle-steps/s on a
+slow day of this machine, 1.4e5-1.8e5 on a fast one), estimated beyond from the dx 0.01 run
+of benchmarks/standing_wave.py (171 ms per step, multigrid, a slow day):
+  dx 0.04  :    605 particles,  2,500 steps, 28-32 s per preset      ->  ~4 min (measured)
+  dx 0.02  :  1,754 particles,  5,000 steps, 140-162 s per preset    ->  ~18 min (measured)
+  dx 0.01  :  5,920 particles, 10,000 steps, about 29 min per preset ->  ~3.4 h
+  dx 0.005 : 21,760 particles, 20,000 steps, about 4 h per preset    ->  ~1 day (hence optional)
+default matrix: about 3.5 h (1.5 h on a fast day). A quick look: --dx 0.05 --presets MPS-HS-HL-ECS-GC-DS --t-end 0.3
 """
 
 
@@ -75,14 +76,15 @@ def machine_info() -> tuple[dict, str]:
     return machine, dev.platform if kind in ("", dev.platform) else f"{dev.platform} ({kind})"
 
 
-def measure(preset: str, dx: float, t_end: float, path: str, dt: float | None = None) -> dict:
+def measure(preset: str, dx: float, t_end: float, path: str, dt: float | None = None,
+            preconditioner: str = "auto") -> dict:
     """Run one (preset, dx) and collect its row."""
     import h5py
 
     from mpsjax import report
 
     t0 = time.perf_counter()
-    proc = run_preset(preset, dx, t_end, path, dt=dt)
+    proc = run_preset(preset, dx, t_end, path, dt=dt, extra=["--cg-preconditioner", preconditioner])
     row = {"preset": preset, "dx": dx, "t_end": t_end, "returncode": proc.returncode,
            "process_wall_s": time.perf_counter() - t0}
     if proc.returncode:
@@ -157,6 +159,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--t-end", type=float, default=DEFAULT_T_END,
                     help=f"simulated time, s (default {DEFAULT_T_END}: rms_error_3T needs >= 3 T = 2.41 s)")
     ap.add_argument("--dt", type=float, default=None, help="maximum time step, s (default: the scene's, 2.5e-4 dx/0.01)")
+    ap.add_argument("--cg-preconditioner", default="auto", choices=["auto", "jacobi", "multigrid"],
+                    help="the CLI's --cg-preconditioner (default auto: Jacobi below 2,000 particles)")
     ap.add_argument("--out", default=os.path.join(HERE, "results", "speed_vs_error.json"),
                     help="JSON file; the plot goes next to it with .png (default benchmarks/results/)")
     ap.add_argument("--runs-dir", default=os.path.join(HERE, "results", "runs"),
@@ -177,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
     for dx in dxs:
         for preset in presets:
             path = os.path.join(args.runs_dir, f"speed_vs_error_{preset}_dx{dx}.h5")
-            row = measure(preset, dx, args.t_end, path, dt=args.dt)
+            row = measure(preset, dx, args.t_end, path, dt=args.dt, preconditioner=args.cg_preconditioner)
             rows.append(row)
             save()  # a long matrix keeps what it has done
             print(json.dumps({k: row.get(k) for k in KEYS + ("returncode",)}), flush=True)
