@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
@@ -198,18 +199,22 @@ def summary_lines(metrics: dict[str, Any]) -> list[str]:
     return lines
 
 
-def surface_profile(position: np.ndarray, fluid: np.ndarray, l0: float, xs: np.ndarray,
-                    y_grid: np.ndarray, normalisation: np.ndarray) -> np.ndarray:
-    """:func:`mpsjax.diagnostics.surface_height` (the in-run gauge) at many positions ``xs``."""
+@functools.cache
+def _surface_heights():
+    """The in-run gauge vmapped over gauge positions, jitted once per process: called per
+    frame, the eager version dispatched every op (6.8 s for the 41 frames of a dx = 0.04 m
+    run, most of ``report`` on it)."""
     import jax
-    import jax.numpy as jnp
 
     from .diagnostics import surface_height
 
-    heights = jax.vmap(surface_height, in_axes=(None, None, None, 0, None, 0))(
-        jnp.asarray(position), jnp.asarray(fluid), l0, jnp.asarray(xs), jnp.asarray(y_grid),
-        jnp.asarray(normalisation))
-    return np.asarray(heights)
+    return jax.jit(jax.vmap(surface_height, in_axes=(None, None, None, 0, None, 0)))
+
+
+def surface_profile(position: np.ndarray, fluid: np.ndarray, l0: float, xs: np.ndarray,
+                    y_grid: np.ndarray, normalisation: np.ndarray) -> np.ndarray:
+    """:func:`mpsjax.diagnostics.surface_height` (the in-run gauge) at many positions ``xs``."""
+    return np.asarray(_surface_heights()(position, fluid, l0, xs, y_grid, normalisation))
 
 
 def standing_wave(data: dict[str, Any]) -> dict[str, Any]:

@@ -1,8 +1,10 @@
 """Every notebook in notebooks/ runs top to bottom without error (each checks physics with asserts).
 
 The notebooks are small (coarse dx, about a second of simulated time), but compiling
-dominates: 62 s (quickstart), 133 s (schemes: 7 presets, 7 compiles) and 161 s
-(calibration) on the 2-core CI machine on 2026-12-16, so they run under ``-m slow``.
+dominates. Measured on the 2-core CI machine on 2026-12-16 (run alone): quickstart 34 s,
+schemes 98 s (7 presets, 7 compiles), calibration 110 s. The quickstart runs in CI; the other
+two would take CI past its 20 minutes on a slow day of this machine, so they run under
+``-m slow``.
 """
 
 import glob
@@ -28,8 +30,12 @@ def test_notebooks_are_committed_without_outputs():
                 assert not cell.outputs and cell.execution_count is None, f"{path}: clear the outputs"
 
 
-@pytest.mark.slow  # CI budget: see README *Tests*
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=os.path.basename)
+IN_CI = {"quickstart.ipynb"}
+
+
+@pytest.mark.parametrize("path", [
+    p if os.path.basename(p) in IN_CI else pytest.param(p, marks=pytest.mark.slow)  # CI budget: README *Tests*
+    for p in NOTEBOOKS], ids=os.path.basename)
 def test_notebook_executes(path, tmp_path, monkeypatch):
     nbformat = pytest.importorskip("nbformat")
     nbclient = pytest.importorskip("nbclient")

@@ -14,8 +14,13 @@ def small():
     return scenes.build("hydrostatic", width=0.24, depth=0.24, dx=0.02)
 
 
-def test_overflow_reallocates_and_matches_ample_capacity():
-    ample = simulate(small(), Config(**CFG), progress=False)
+@pytest.fixture(scope="module")
+def ample():
+    """The reference run, default capacity (shared: each run here costs ~10 s of compile)."""
+    return simulate(small(), Config(**CFG), progress=False)
+
+
+def test_overflow_reallocates_and_matches_ample_capacity(ample):
     # capacity_multiplier 1: the initial pair count exactly; the first compression overflows
     tight = simulate(small(), Config(**CFG, capacity_multiplier=1.0), progress=False)
     assert tight.stats["reallocations"] >= 1
@@ -23,8 +28,8 @@ def test_overflow_reallocates_and_matches_ample_capacity():
     np.testing.assert_allclose(tight.state.pressure, ample.state.pressure, rtol=1e-8, atol=1e-6)
 
 
-def test_resume_gives_the_same_final_state(tmp_h5):
-    full = simulate(small(), Config(**CFG), progress=False)
+def test_resume_gives_the_same_final_state(ample, tmp_h5):
+    full = ample
     simulate(small(), Config(**{**CFG, "t_end": 0.1}), out=tmp_h5, progress=False)
     resumed = simulate(small(), Config(**CFG), resume=tmp_h5, progress=False)
     np.testing.assert_allclose(resumed.state.position, full.state.position, rtol=0, atol=1e-10)
