@@ -24,6 +24,9 @@ in about 20 minutes on 2 CPU cores (recorded in ``sizes``):
   the finest that fits the time budget, not the "fine resolution" of the issue), to
   0.6 s (impact on the far wall at t ~ 0.3 s, the run-up and the start of the plunge). Survived also requires the right-wall probe
   pressure (first fluid row) finite and >= 0 throughout. Metric: its peak / (rho g 2a).
+* ``dam-break-fine``: the issue's fine resolution, the scene's defaults (dx = 7.3 mm, 2,464
+  particles, to 1.0 s: impact, splash and the re-entry of the plunging jet), dt factor 1
+  only (about 2 min per preset), the same survival test and metric.
 * ``cfl``: the same dam break to 0.3 s with dt = factor x the CFL limit
   ``0.5 dx / (2 sqrt(g 2a))`` (the shallow-water front speed); the up-front check is
   bypassed (scene velocity scale lowered) so the in-run check is what stops it. Metric:
@@ -61,6 +64,7 @@ SIZES = {
     "hydrostatic-perturbed": dict(scene=dict(width=0.24, depth=0.24, dx=0.03, perturbation=0.05, seed=0),
                                   t_end=20.0, output_every=1.0, dt=5e-3),
     "dam-break": dict(scene=dict(dx=0.0146), t_end=0.6, output_every=0.05),
+    "dam-break-fine": dict(scene=dict(dx=0.0073), t_end=1.0, output_every=0.05, dt_factors=(1.0,)),
     "cfl": dict(scene=dict(dx=0.0146), t_end=0.3, output_every=0.05),
 }
 
@@ -109,7 +113,7 @@ def _metrics(case: str, scene, data) -> dict:
                     pressure_noise_early=noise[0], pressure_noise_late=noise[1],
                     pnd_spread_initial=spread[0], pnd_spread_final=spread[1],
                     metric_time=float(data["frames/time"][-1]))
-    if case in ("dam-break", "cfl"):
+    if case.startswith("dam-break") or case == "cfl":
         probe = data[f"probes/{scene.pressure_probes[0].name}"]
         rho_g_h = scene.rho * scene.g * scene.info["column_height"]
         out = dict(peak_wall_pressure=float(np.max(probe)) / rho_g_h if len(probe) else float("nan"),
@@ -152,7 +156,7 @@ def run_case(case: str, preset: str, dt_factor: float, workdir: str) -> dict:
     if os.path.exists(path):
         data = _read(path)
         row.update(_metrics(case, scene, data))
-        if case == "dam-break" and row["survived"] and not (np.all(np.isfinite(
+        if case.startswith("dam-break") and row["survived"] and not (np.all(np.isfinite(
                 data[f"probes/{scene.pressure_probes[0].name}"])) and row["min_wall_pressure"] >= 0):
             row.update(survived=False, reason="wall pressure negative or non-finite")
         os.remove(path)
