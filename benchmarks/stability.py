@@ -5,7 +5,7 @@ has ``case, preset, dt_factor, dt, survived, reason, step, time, metric`` (and t
 other measures). The time step is **fixed** (``adaptive_dt=False``) so that the factor is
 the step actually taken; the in-run CFL check (``courant_max = 0.5``) and the up-front
 check at the scene's velocity scale stay on. Sizes are chosen so that the whole map runs
-in about 20 minutes on 2 CPU cores (recorded in ``sizes``):
+in about 20 minutes on 2 CPU cores, plus 11 min for ``dam-break-fine`` (recorded in ``sizes``):
 
 * ``rotating-patch``: side 1 m, omega = 1 rad/s, dx = 0.05 m (400 particles), to
   t omega = 5, ``gradient="cmps"`` (central pair forces: conserves angular momentum),
@@ -21,7 +21,7 @@ in about 20 minutes on 2 CPU cores (recorded in ``sizes``):
   late kinetic energy per unit mass over the 1e-4 g H limit and the pressure noise (RMS
   residual of a linear fit p(y) over interior particles / rho g H) early and late.
 * ``dam-break``: the KO96 column (a = 0.146 m) at dx = 0.0146 m (200 fluid particles:
-  the finest that fits the time budget, not the "fine resolution" of the issue), to
+  the finest whose 21 runs fit the map's time budget; the fine resolution is the next case), to
   0.6 s (impact on the far wall at t ~ 0.3 s, the run-up and the start of the plunge). Survived also requires the right-wall probe
   pressure (first fluid row) finite and >= 0 throughout. Metric: its peak / (rho g 2a).
 * ``dam-break-fine``: the issue's fine resolution, the scene's defaults (dx = 7.3 mm, 2,464
