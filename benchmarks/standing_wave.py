@@ -61,6 +61,10 @@ def main() -> None:
         if os.path.exists(path):
             m = report.report(path)
             row.update({k: m.get(k) for k in KEYS})
+            if m["t_end"] > 10.0 + 1e-9:  # the targets are at 10 s and at the end (25 s)
+                m10 = report.report(path, until=10.0)
+                row["at_10s"] = {k: m10.get(k) for k in ("energy_retention", "energy_retention_profile",
+                                                          "amplitude_ratio", "settling_over_l0")}
             if "budget" in m:
                 row["budget"] = m["budget"]
             row["summary"] = line[0].strip() if line else ""

@@ -189,8 +189,12 @@ def cmd_report(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="mpsjax report", description="Metrics of a run against theory.")
     parser.add_argument("file")
     parser.add_argument("--json", action="store_true", help="print all metrics as JSON")
+    parser.add_argument("--until", type=float, default=None,
+                        help="report the run as it stood at this time, s (e.g. 10 of a 25 s run)")
     args = parser.parse_args(argv)
-    metrics = report.report(args.file)
+    if args.until is not None and args.until <= 0:
+        parser.error(f"--until must be > 0, got {args.until}")
+    metrics = report.report(args.file, until=args.until)
     if args.json:
         print(json.dumps(metrics, indent=1))
     else:
@@ -224,7 +228,7 @@ def main(argv: list[str] | None = None) -> int:
         print("usage: mpsjax {run,calibrate,report,plot} ...\n"
               "  run SCENE [options]   run a scene (mpsjax run SCENE --help for its options)\n"
               "  calibrate standing-wave --param NAME --horizon T --iters N --out FILE.json\n"
-              "  report FILE.h5 [--json]\n"
+              "  report FILE.h5 [--json] [--until T]\n"
               "  plot FILE.h5 --out FIG.png\n"
               "  xdmf FILE.h5 [-o FILE.xdmf]   ParaView sidecar (mpsjax run writes one)")
         return 0 if argv and argv[0] in ("-h", "--help") else 2

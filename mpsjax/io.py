@@ -174,6 +174,34 @@ def read(path: str) -> dict[str, Any]:
     return out
 
 
+STATIC = ("frames/kind",)  # per particle, not per record
+
+
+def until(data: dict[str, Any], t_end: float) -> dict[str, Any]:
+    """The run ``data`` (from :func:`read`) as it stood at time ``t_end``.
+
+    Every group with a ``time`` record (frames, energy, probes, solver, budget) keeps the
+    records with ``time <= t_end``; per-particle constants (``frames/kind``) and the
+    attributes are unchanged. A report of the result is the report the run would have
+    given had it stopped at ``t_end`` (e.g. energy retention at 10 s of a 25 s run).
+    """
+    frame_time = data["frames/time"]
+    if not len(frame_time) or t_end < frame_time[0]:
+        raise ValueError(f"until {t_end} s: the run has no frame at or before it")
+    out = dict(data)
+    eps = 1e-9 * max(1.0, abs(t_end))
+    for key, time in data.items():
+        if not key.endswith("/time"):
+            continue
+        group = key[: -len("time")]
+        keep = np.asarray(time) <= t_end + eps
+        for name, value in data.items():
+            if (name.startswith(group) and name not in STATIC and isinstance(value, np.ndarray)
+                    and value.ndim and value.shape[0] == keep.shape[0]):
+                out[name] = value[keep]
+    return out
+
+
 def last_frame(path: str) -> dict[str, Any]:
     """The last frame of a run file (for ``--resume``)."""
     with h5py.File(path, "r") as f:

@@ -170,8 +170,12 @@ def budget(data: dict[str, Any]) -> dict[str, Any]:
             "closure_error": total - float(measured[-1])}
 
 
-def report(path: str) -> dict[str, Any]:
+def report(path: str, until: float | None = None) -> dict[str, Any]:
+    """The scene's metrics of the run in ``path``; with ``until``, of the run cut at that
+    time (:func:`mpsjax.io.until`), e.g. the energy retention at 10 s of a 25 s run."""
     data = io.read(path)
+    if until is not None:
+        data = io.until(data, until)
     scene = str(data["attrs"]["scene"])
     metrics = REPORTS.get(scene, _common)(data)
     if "budget/time" in data:

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from mpsjax import Config, Schemes, report, scenes, simulate
+from mpsjax import Config, Schemes, io, report, scenes, simulate
+from mpsjax.theory import StandingWave
 from mpsjax.scenes.standing_wave import flat_potential_energy
 
 
@@ -27,13 +28,18 @@ def test_initial_gauges_read_the_initial_surface():
 
 
 @pytest.fixture(scope="module")
-def metrics(tmp_path_factory):
+def run_file(tmp_path_factory):
     path = str(tmp_path_factory.mktemp("sw") / "sw.h5")
     scene = scenes.build("standing-wave", dx=0.025)
     period = scene.info["period"]
     simulate(scene, Config(dt=6.25e-4, t_end=round(2 * period, 3), output_every=0.05,
                            schemes=Schemes.parse("MPS-HS-HL-ECS-GC-DS")), out=path, progress=False)
-    return report.report(path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def metrics(run_file):
+    return report.report(run_file)
 
 
 def test_centre_elevation_follows_theory(metrics):
@@ -46,3 +52,26 @@ def test_centre_elevation_follows_theory(metrics):
 def test_wave_energy_is_neither_created_nor_lost_entirely(metrics):
     # Two-sided: measured 0.5 after 2 periods at dx = 0.02 m (settling-proof form).
     assert 0.2 < metrics["energy_retention_profile"] < 1.05
+
+
+def test_report_until_the_end_is_the_whole_report(run_file, metrics):
+    cut = report.report(run_file, until=metrics["t_end"])
+    for key in ("steps", "rms_error_3T", "energy_retention", "energy_retention_profile", "amplitude_ratio"):
+        assert cut[key] == metrics[key], key
+
+
+def test_report_until_one_period_sees_nothing_after_it(run_file):
+    data = io.read(run_file)
+    info = data["attrs"]["scene_info"]
+    period = float(info["period"])
+    cut = report.report(run_file, until=period)
+    t = data["probes/time"]
+    early = t <= period
+    assert cut["steps"] == early.sum() and period - 0.05 < cut["t_end"] <= period  # frames every 0.05 s
+    wave = StandingWave(length=info["length"], depth=info["depth"], amplitude=info["amplitude"],
+                        mode=info["mode"], g=float(data["attrs"]["g"]))
+    centre = data[f"probes/elevation_x{0.5 * info['length']:.3f}"][early]
+    rms = np.sqrt(np.mean((centre - wave.elevation(0.5 * info["length"], t[early])) ** 2)) / info["amplitude"]
+    assert cut["rms_error_3T"] == pytest.approx(rms, rel=1e-12)  # the first period's error, not the run's
+    with pytest.raises(ValueError, match="no frame"):
+        report.report(run_file, until=-1.0)
