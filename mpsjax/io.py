@@ -174,7 +174,7 @@ def read(path: str) -> dict[str, Any]:
     return out
 
 
-STATIC = ("frames/kind",)  # per particle, not per record
+_PER_PARTICLE = ("frames/kind",)  # constants of the run, not records
 
 
 def until(data: dict[str, Any], t_end: float) -> dict[str, Any]:
@@ -196,7 +196,7 @@ def until(data: dict[str, Any], t_end: float) -> dict[str, Any]:
         group = key[: -len("time")]
         keep = np.asarray(time) <= t_end + eps
         for name, value in data.items():
-            if (name.startswith(group) and name not in STATIC and isinstance(value, np.ndarray)
+            if (name.startswith(group) and name not in _PER_PARTICLE and isinstance(value, np.ndarray)
                     and value.ndim and value.shape[0] == keep.shape[0]):
                 out[name] = value[keep]
     return out

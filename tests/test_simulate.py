@@ -29,11 +29,10 @@ def test_overflow_reallocates_and_matches_ample_capacity(ample):
 
 
 def test_resume_gives_the_same_final_state(ample, tmp_h5):
-    full = ample
     simulate(small(), Config(**{**CFG, "t_end": 0.1}), out=tmp_h5, progress=False)
     resumed = simulate(small(), Config(**CFG), resume=tmp_h5, progress=False)
-    np.testing.assert_allclose(resumed.state.position, full.state.position, rtol=0, atol=1e-10)
-    np.testing.assert_allclose(resumed.state.velocity, full.state.velocity, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(resumed.state.position, ample.state.position, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(resumed.state.velocity, ample.state.velocity, rtol=0, atol=1e-8)
     with h5py.File(tmp_h5) as f:
         assert f["frames/time"][-1] == pytest.approx(0.2)
         assert np.all(np.diff(f["energy/time"][:]) > 0)  # no duplicated step records
