@@ -94,7 +94,7 @@ def measure(preset: str, dx: float, t_end: float, path: str, dt: float | None = 
     m = report.report(path)
     with h5py.File(path, "r") as f:
         solver = dict(f["solver"].attrs)
-        preconditioner = json.loads(f.attrs["config"])["cg_preconditioner"]  # "auto" resolved
+        resolved = json.loads(f.attrs["config"])["cg_preconditioner"]  # what "auto" chose
     wall, compile_s = float(solver.get("wall_time_s", float("nan"))), float(solver.get("compile_time_s", 0.0))
     run_s = wall - compile_s
     simulated = m["t_end"]
@@ -103,7 +103,7 @@ def measure(preset: str, dx: float, t_end: float, path: str, dt: float | None = 
         "steps": m["steps"], "simulated_time_s": simulated, "wall_time_s": wall, "compile_time_s": compile_s,
         "particle_steps_per_second": m["particles"] * m["steps"] / run_s if run_s > 0 else None,
         "wall_per_simulated_second": run_s / simulated if simulated > 0 else None,
-        "preconditioner": preconditioner,
+        "preconditioner": resolved,
         "cg_iterations_mean": m["cg_iterations_mean"], "cg_iterations_max": m["cg_iterations_max"],
         "rms_error_3T": m["rms_error_3T"], "rms_window_complete": simulated >= 3 * PERIOD - 1e-9,
         "energy_retention": m["energy_retention"], "energy_retention_profile": m["energy_retention_profile"],

@@ -190,15 +190,12 @@ def until(data: dict[str, Any], t_end: float) -> dict[str, Any]:
         raise ValueError(f"until {t_end} s: the run has no frame at or before it")
     out = dict(data)
     eps = 1e-9 * max(1.0, abs(t_end))
-    for key, time in data.items():
-        if not key.endswith("/time"):
-            continue
-        group = key[: -len("time")]
-        keep = np.asarray(time) <= t_end + eps
-        for name, value in data.items():
-            if (name.startswith(group) and name not in _PER_PARTICLE and isinstance(value, np.ndarray)
-                    and value.ndim and value.shape[0] == keep.shape[0]):
-                out[name] = value[keep]
+    for name, value in data.items():
+        group = name.rpartition("/")[0]
+        time = data.get(f"{group}/time")
+        if (time is not None and name not in _PER_PARTICLE and isinstance(value, np.ndarray)
+                and value.ndim and value.shape[0] == time.shape[0]):
+            out[name] = value[time <= t_end + eps]
     return out
 
 
