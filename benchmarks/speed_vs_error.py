@@ -79,33 +79,43 @@ def machine_info() -> tuple[dict, str]:
 def measure(preset: str, dx: float, t_end: float, path: str, dt: float | None = None,
             preconditioner: str = "auto") -> dict:
     """Run one (preset, dx) and collect its row."""
+    t0 = time.perf_counter()
+    proc = run_preset(preset, dx, t_end, path, dt=dt, extra=["--cg-preconditioner", preconditioner])
+    row = {"returncode": proc.returncode, "process_wall_s": time.perf_counter() - t0}
+    if proc.returncode:
+        row["error"] = (proc.stderr.strip().splitlines() or [""])[-1]
+    return {**collect(preset, dx, t_end, path), **row}
+
+
+def collect(preset: str, dx: float, t_end: float, path: str) -> dict:
+    """The row of one run file: its speed is the whole run's, its accuracy that of the run
+    cut at ``t_end`` (``mpsjax.report(path, until=t_end)``), so a longer run of the same
+    configuration (e.g. a benchmarks/standing_wave.py run) gives the matrix's row."""
     import h5py
 
     from mpsjax import report
 
-    t0 = time.perf_counter()
-    proc = run_preset(preset, dx, t_end, path, dt=dt, extra=["--cg-preconditioner", preconditioner])
-    row = {"preset": preset, "dx": dx, "t_end": t_end, "returncode": proc.returncode,
-           "process_wall_s": time.perf_counter() - t0}
-    if proc.returncode:
-        row["error"] = (proc.stderr.strip().splitlines() or [""])[-1]
+    row = {"preset": preset, "dx": dx, "t_end": t_end}
     if not os.path.exists(path):
         return row
-    m = report.report(path)
+    whole = report.report(path)
+    if whole["schemes"] != preset or abs(whole["l0"] - dx) > 1e-12:
+        raise SystemExit(f"{path}: a run of {whole['schemes']} at dx {whole['l0']}, not {preset} at dx {dx}")
+    m = whole if whole["t_end"] <= t_end + 1e-9 else report.report(path, until=t_end)
     with h5py.File(path, "r") as f:
         solver = dict(f["solver"].attrs)
         resolved = json.loads(f.attrs["config"])["cg_preconditioner"]  # what "auto" chose
     wall, compile_s = float(solver.get("wall_time_s", float("nan"))), float(solver.get("compile_time_s", 0.0))
     run_s = wall - compile_s
-    simulated = m["t_end"]
+    simulated = whole["t_end"]
     row.update({
-        "status": m["status"], "particles": m["particles"], "fluid_particles": m["fluid_particles"],
-        "steps": m["steps"], "simulated_time_s": simulated, "wall_time_s": wall, "compile_time_s": compile_s,
-        "particle_steps_per_second": m["particles"] * m["steps"] / run_s if run_s > 0 else None,
+        "status": whole["status"], "particles": whole["particles"], "fluid_particles": whole["fluid_particles"],
+        "steps": whole["steps"], "simulated_time_s": simulated, "wall_time_s": wall, "compile_time_s": compile_s,
+        "particle_steps_per_second": whole["particles"] * whole["steps"] / run_s if run_s > 0 else None,
         "wall_per_simulated_second": run_s / simulated if simulated > 0 else None,
         "preconditioner": resolved,
         "cg_iterations_mean": m["cg_iterations_mean"], "cg_iterations_max": m["cg_iterations_max"],
-        "rms_error_3T": m["rms_error_3T"], "rms_window_complete": simulated >= 3 * PERIOD - 1e-9,
+        "rms_error_3T": m["rms_error_3T"], "rms_window_complete": m["t_end"] >= 3 * PERIOD - 1e-9,
         "energy_retention": m["energy_retention"], "energy_retention_profile": m["energy_retention_profile"],
         "amplitude_ratio": m["amplitude_ratio"], "settling_over_l0": m["settling_over_l0"],
     })
@@ -165,6 +175,12 @@ def main(argv: list[str] | None = None) -> int:
                     help="JSON file; the plot goes next to it with .png (default benchmarks/results/)")
     ap.add_argument("--runs-dir", default=os.path.join(HERE, "results", "runs"),
                     help="where the HDF5 runs go (not committed)")
+    ap.add_argument("--from-files", action="store_true",
+                    help="run nothing: collect the rows of the run files already in --runs-dir "
+                         "(speed_vs_error_PRESET_dxDX.h5, which may be a link to a longer run of the same "
+                         "configuration); a (preset, dx) without one is left out")
+    ap.add_argument("--merge", action="store_true",
+                    help="keep the rows already in --out for every (preset, dx) this call does not produce")
     args = ap.parse_args(argv)
     dxs = [float(v) for v in args.dx.split(",")]
     presets = args.presets.split(",")
@@ -172,20 +188,33 @@ def main(argv: list[str] | None = None) -> int:
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     machine, device = machine_info()
     rows = []
+    previous = []
+    if args.merge and os.path.exists(args.out):
+        with open(args.out) as f:
+            previous = json.load(f)["runs"]
+
+    def all_rows() -> list[dict]:
+        produced = {(r["preset"], r["dx"]) for r in rows}
+        return [r for r in previous if (r["preset"], r["dx"]) not in produced] + rows
 
     def save():
         with open(args.out, "w") as f:
             json.dump({"machine": machine, "device": device, "benchmark": "standing wave speed vs error",
-                       "t_end": args.t_end, "runs": rows}, f, indent=1)
+                       "t_end": args.t_end, "runs": all_rows()}, f, indent=1)
 
     for dx in dxs:
         for preset in presets:
             path = os.path.join(args.runs_dir, f"speed_vs_error_{preset}_dx{dx}.h5")
-            row = measure(preset, dx, args.t_end, path, dt=args.dt, preconditioner=args.cg_preconditioner)
+            if args.from_files:
+                if not os.path.exists(path):
+                    continue
+                row = {**collect(preset, dx, args.t_end, path), "returncode": 0, "from_file": os.path.realpath(path)}
+            else:
+                row = measure(preset, dx, args.t_end, path, dt=args.dt, preconditioner=args.cg_preconditioner)
             rows.append(row)
             save()  # a long matrix keeps what it has done
             print(json.dumps({k: row.get(k) for k in KEYS + ("returncode",)}), flush=True)
-    plot(rows, os.path.splitext(args.out)[0] + ".png",
+    plot(all_rows(), os.path.splitext(args.out)[0] + ".png",
          f"standing wave, t_end = {args.t_end} s, {machine['cpu']} ({machine['cpus']} cores), {device}")
     print("wrote", args.out, "and", os.path.splitext(args.out)[0] + ".png")
     return 0 if all(r["returncode"] == 0 for r in rows) else 1

@@ -1,5 +1,6 @@
 """benchmarks/speed_vs_error.py on a tiny matrix (one preset, dx = 0.05 m, 0.3 s): the JSON
-has every key of issue 6 with consistent values, and the plot is written."""
+has every key of issue 6 with consistent values, the plot is written, and ``--from-files
+--merge`` rereads a run cut at a shorter ``--t-end`` beside the rows it keeps."""
 
 import json
 import os
@@ -14,13 +15,15 @@ KEYS = ("preset", "dx", "particles", "steps", "wall_time_s", "compile_time_s", "
         "cg_iterations_mean", "cg_iterations_max", "rms_error_3T", "energy_retention")
 
 
+sys.path.insert(0, BENCH)
+try:
+    import speed_vs_error
+finally:
+    sys.path.remove(BENCH)
+
+
 @pytest.fixture(scope="module")
 def result(tmp_path_factory):
-    sys.path.insert(0, BENCH)
-    try:
-        import speed_vs_error
-    finally:
-        sys.path.remove(BENCH)
     folder = tmp_path_factory.mktemp("sve")
     out = str(folder / "sve.json")
     rc = speed_vs_error.main(["--dx", "0.05", "--presets", "MPS-HS-HL-ECS-GC-DS", "--t-end", "0.3",
@@ -63,3 +66,29 @@ def test_pareto_plot_is_written(result):
     png = os.path.splitext(out)[0] + ".png"
     with open(png, "rb") as f:
         assert f.read(8) == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.slow  # CI budget: see README *Tests*
+def test_from_files_cuts_accuracy_keeps_speed_and_merges(result, tmp_path):
+    from mpsjax import report
+
+    data, out = result
+    (run,) = data["runs"]
+    other = {**run, "dx": 0.1}  # a row of an earlier call, for a (preset, dx) this call does not produce
+    merged = str(tmp_path / "merged.json")
+    with open(merged, "w") as f:
+        json.dump({**data, "runs": [other]}, f)
+    runs_dir = os.path.join(os.path.dirname(out), "runs")
+    rc = speed_vs_error.main(["--from-files", "--merge", "--dx", "0.05", "--presets", "MPS,MPS-HS-HL-ECS-GC-DS",
+                              "--t-end", "0.15", "--out", merged, "--runs-dir", runs_dir])
+    assert rc == 0
+    with open(merged) as f:
+        rows = json.load(f)["runs"]
+    assert [(r["preset"], r["dx"]) for r in rows] == [("MPS-HS-HL-ECS-GC-DS", 0.1), ("MPS-HS-HL-ECS-GC-DS", 0.05)]
+    cut = rows[1]
+    # speed: the whole 0.3 s run's; accuracy: the run as it stood at 0.15 s
+    for key in ("steps", "wall_time_s", "particle_steps_per_second", "wall_per_simulated_second"):
+        assert cut[key] == pytest.approx(run[key])
+    path = os.path.join(runs_dir, "speed_vs_error_MPS-HS-HL-ECS-GC-DS_dx0.05.h5")
+    assert cut["rms_error_3T"] == pytest.approx(report.report(path, until=0.15)["rms_error_3T"])
+    assert cut["rms_error_3T"] != pytest.approx(run["rms_error_3T"])
