@@ -8,6 +8,10 @@ the second-order theory, and wave energy against time).
     python benchmarks/standing_wave.py --dx 0.02 --t-end 10
     python benchmarks/standing_wave.py --dx 0.01 --t-end 10 --out benchmarks/results/standing_wave_dx0.01.json
     python benchmarks/standing_wave.py ... --budget   # also the energy budget (J/m added by each mechanism)
+    python benchmarks/standing_wave.py ... --from-files  # only report the runs already there
+
+A run cut short (or stopped by hand) is continued with ``mpsjax run standing-wave --resume
+RUN.h5 --t-end 10``; its wall time is then only that of the last part (the README says which).
 """
 
 from __future__ import annotations
@@ -46,6 +50,9 @@ def main() -> None:
     ap.add_argument("--hl-form", default="normalised", choices=["normalised", "published"])
     ap.add_argument("--out", default=os.path.join(HERE, "results", "standing_wave.json"))
     ap.add_argument("--budget", action="store_true", help="record the energy budget (about 15 %% slower)")
+    ap.add_argument("--from-files", action="store_true",
+                    help="run nothing: report the run files already in benchmarks/results/runs/ (e.g. a run "
+                         "continued with `mpsjax run --resume`); a preset without one is left out")
     args = ap.parse_args()
     os.makedirs(os.path.join(HERE, "results", "runs"), exist_ok=True)
     from mpsjax import report
@@ -53,14 +60,21 @@ def main() -> None:
     rows, series = [], {}
     for preset in args.presets.split(","):
         path = os.path.join(HERE, "results", "runs", f"standing_wave_{preset}_{args.hl_form}_dx{args.dx}.h5")
-        proc = run_preset(preset, args.dx, args.t_end, path, dt=args.dt, hl_form=args.hl_form,
-                          extra=["--budget"] if args.budget else [])
-        line = [ln for ln in proc.stdout.splitlines() if "particle-steps/s" in ln]
-        row = {"preset": preset, "hl_form": args.hl_form, "dx": args.dx, "t_end": args.t_end, "returncode": proc.returncode,
-               "stderr": proc.stderr.strip().splitlines()[-1] if proc.returncode else ""}
+        if args.from_files:
+            if not os.path.exists(path):
+                continue
+            row, line = {"preset": preset, "hl_form": args.hl_form, "dx": args.dx, "t_end": args.t_end,
+                         "from_file": os.path.basename(path)}, []
+        else:
+            proc = run_preset(preset, args.dx, args.t_end, path, dt=args.dt, hl_form=args.hl_form,
+                              extra=["--budget"] if args.budget else [])
+            line = [ln for ln in proc.stdout.splitlines() if "particle-steps/s" in ln]
+            row = {"preset": preset, "hl_form": args.hl_form, "dx": args.dx, "t_end": args.t_end,
+                   "returncode": proc.returncode,
+                   "stderr": proc.stderr.strip().splitlines()[-1] if proc.returncode else ""}
         if os.path.exists(path):
             m = report.report(path)
-            row.update({k: m.get(k) for k in KEYS})
+            row.update({k: m.get(k) for k in KEYS}, t_reached=m["t_end"])
             if m["t_end"] > 10.0 + 1e-9:  # the issue's targets are at 10 s and at the end (25 s)
                 m10 = report.report(path, until=10.0)
                 row["at_10s"] = {k: m10.get(k) for k in ("energy_retention", "energy_retention_profile",
