@@ -208,7 +208,8 @@ def main(argv: list[str] | None = None) -> int:
             if args.from_files:
                 if not os.path.exists(path):
                     continue
-                row = {**collect(preset, dx, args.t_end, path), "returncode": 0, "from_file": os.path.realpath(path)}
+                row = {**collect(preset, dx, args.t_end, path), "returncode": 0,
+                       "from_file": os.path.basename(os.path.realpath(path))}
             else:
                 row = measure(preset, dx, args.t_end, path, dt=args.dt, preconditioner=args.cg_preconditioner)
             rows.append(row)
