@@ -89,19 +89,20 @@ def measure(preset: str, dx: float, t_end: float, path: str, dt: float | None = 
 
 def collect(preset: str, dx: float, t_end: float, path: str) -> dict:
     """The row of one run file: its speed is the whole run's, its accuracy that of the run
-    cut at ``t_end`` (``mpsjax.report(path, until=t_end)``), so a longer run of the same
+    cut at ``t_end`` (``mpsjax.io.until``), so a longer run of the same
     configuration (e.g. a benchmarks/standing_wave.py run) gives the matrix's row."""
     import h5py
 
-    from mpsjax import report
+    from mpsjax import io, report
 
     row = {"preset": preset, "dx": dx, "t_end": t_end}
     if not os.path.exists(path):
         return row
-    whole = report.report(path)
+    data = io.read(path)
+    whole = report.from_data(data)
     if whole["schemes"] != preset or abs(whole["l0"] - dx) > 1e-12:
         raise SystemExit(f"{path}: a run of {whole['schemes']} at dx {whole['l0']}, not {preset} at dx {dx}")
-    m = whole if whole["t_end"] <= t_end + 1e-9 else report.report(path, until=t_end)
+    m = whole if whole["t_end"] <= t_end + 1e-9 else report.from_data(io.until(data, t_end))
     with h5py.File(path, "r") as f:
         solver = dict(f["solver"].attrs)
         resolved = json.loads(f.attrs["config"])["cg_preconditioner"]  # what "auto" chose

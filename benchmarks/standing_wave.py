@@ -55,7 +55,7 @@ def main() -> None:
                          "continued with `mpsjax run --resume`); a preset without one is left out")
     args = ap.parse_args()
     os.makedirs(os.path.join(HERE, "results", "runs"), exist_ok=True)
-    from mpsjax import report
+    from mpsjax import io, report
 
     rows, series = [], {}
     for preset in args.presets.split(","):
@@ -73,10 +73,11 @@ def main() -> None:
                    "returncode": proc.returncode,
                    "stderr": proc.stderr.strip().splitlines()[-1] if proc.returncode else ""}
         if os.path.exists(path):
-            m = report.report(path)
+            data = io.read(path)
+            m = report.from_data(data)
             row.update({k: m.get(k) for k in KEYS}, t_reached=m["t_end"])
             if m["t_end"] > 10.0 + 1e-9:  # the targets are at 10 s and at the end (25 s)
-                m10 = report.report(path, until=10.0)
+                m10 = report.from_data(io.until(data, 10.0))
                 row["at_10s"] = {k: m10.get(k) for k in ("energy_retention", "energy_retention_profile",
                                                           "amplitude_ratio", "settling_over_l0")}
             if "budget" in m:

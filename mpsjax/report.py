@@ -174,8 +174,12 @@ def report(path: str, until: float | None = None) -> dict[str, Any]:
     """The scene's metrics of the run in ``path``; with ``until``, of the run cut at that
     time (:func:`mpsjax.io.until`), e.g. the energy retention at 10 s of a 25 s run."""
     data = io.read(path)
-    if until is not None:
-        data = io.until(data, until)
+    return from_data(data if until is None else io.until(data, until))
+
+
+def from_data(data: dict[str, Any]) -> dict[str, Any]:
+    """:func:`report` of a run already read (:func:`mpsjax.io.read`, cut or not): several
+    cuts of one file then cost one read."""
     scene = str(data["attrs"]["scene"])
     metrics = REPORTS.get(scene, _common)(data)
     if "budget/time" in data:
