@@ -26,7 +26,8 @@ import sys
 HERE = os.path.dirname(os.path.abspath(__file__))
 PRESETS = ["MPS", "MPS-HS", "MPS-HS-HL", "MPS-HS-HL-ECS", "MPS-HS-HL-ECS-GC", "MPS-HS-HL-ECS-GC-DS",
            "MPS-HS-HL-ECS-GC-DS-WEND"]
-KEYS = ("status", "steps", "periods", "rms_error_3T", "energy_retention", "energy_retention_profile",
+KEYS = ("status", "steps", "periods", "rms_error_3T", "rms_error_3T_fitted", "fit_3T_amplitude",
+        "fit_3T_decay_rate", "fit_3T_frequency_ratio", "energy_retention", "energy_retention_profile",
         "amplitude_ratio", "settling", "settling_over_l0", "cg_iterations_mean", "cg_iterations_max")
 
 

@@ -225,6 +225,28 @@ def surface_profile(position: np.ndarray, fluid: np.ndarray, l0: float, xs: np.n
     return np.asarray(_surface_heights()(position, fluid, l0, xs, y_grid, normalisation))
 
 
+def fit_standing_wave(time: np.ndarray, elevation: np.ndarray, theory) -> dict[str, float]:
+    """Where the error of a gauge record against the theory comes from.
+
+    Least-squares fit of ``eta(t) ~ A exp(-lambda t) eta_th(s t) + b`` (``theory`` a
+    function of t): ``A`` the initial amplitude ratio, ``lambda`` the amplitude decay rate
+    (1/s; the wave energy then decays as ``exp(-2 lambda t)``), ``s`` the frequency ratio
+    omega_sim / omega_th, ``b`` a level offset (m). ``rms_residual`` is the RMS of what
+    the fit leaves, in the units of ``elevation``: the error no damping, phase or level
+    correction removes (the shape of the wave, the noise).
+    """
+    from scipy.optimize import least_squares
+
+    def residual(p):
+        amplitude, decay, scale, offset = p
+        return elevation - (amplitude * np.exp(-decay * time) * theory(scale * time) + offset)
+
+    fit = least_squares(residual, np.array([1.0, 0.0, 1.0, 0.0]))
+    amplitude, decay, scale, offset = (float(v) for v in fit.x)
+    return {"amplitude": amplitude, "decay_rate": decay, "frequency_ratio": scale, "offset": offset,
+            "rms_residual": float(np.sqrt(np.mean(fit.fun**2)))}
+
+
 def standing_wave(data: dict[str, Any]) -> dict[str, Any]:
     """Centre elevation and wave energy against the second-order theory.
 
@@ -234,6 +256,9 @@ def standing_wave(data: dict[str, Any]) -> dict[str, Any]:
     * ``energy_retention_profile``: the same with the settling-proof
       E_w = E_k + (rho g / 2) int (eta - mean eta)^2 dx, eta from the surface profile
       of the frames (benchmarks.md 1.5).
+    * ``fit_3T_*``, ``rms_error_3T_fitted``: the split of ``rms_error_3T`` by
+      :func:`fit_standing_wave` (initial amplitude ratio, amplitude decay rate in 1/s,
+      frequency ratio, level offset over a; what the fit leaves, over a).
     * ``amplitude_ratio``: mean crest height at the centre over the last 2 periods over
       the theory's over the same windows.
     * ``settling``: change of the mean surface level (profile) from t = 0 to the end, m.
@@ -254,6 +279,13 @@ def standing_wave(data: dict[str, Any]) -> dict[str, Any]:
     t_end = float(t[-1]) if len(t) else 0.0
     out["periods"] = t_end / T
     out["rms_error_3T"] = float(np.sqrt(np.mean((centre[early] - theory[early]) ** 2)) / a) if early.any() else None
+    if early.sum() > 8:
+        fit = fit_standing_wave(t[early], centre[early], lambda s: wave.elevation(0.5 * L, s))
+        out["fit_3T_amplitude"] = fit["amplitude"]
+        out["fit_3T_decay_rate"] = fit["decay_rate"]
+        out["fit_3T_frequency_ratio"] = fit["frequency_ratio"]
+        out["fit_3T_offset_over_a"] = fit["offset"] / a
+        out["rms_error_3T_fitted"] = fit["rms_residual"] / a
     ew0 = wave.wave_energy(rho)
     ek, ep = data["energy/kinetic"], data["energy/potential"]
     fluid = data["frames/kind"] == FLUID

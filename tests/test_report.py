@@ -57,3 +57,20 @@ def test_still_level_removes_an_expanded_lattice():
     biased = a9 / (a1 * float(keulegan_ratio(a1, 8.0, DEPTH, nu=NU, g=G)))
     assert biased > 1.005
     assert m["decay_vs_keulegan"] == pytest.approx(biased, abs=1e-3)
+
+
+def test_standing_wave_fit_recovers_damping_phase_and_level():
+    from mpsjax.theory import StandingWave
+
+    wave = StandingWave(length=1.0, depth=0.5, amplitude=0.05, mode=2, g=G)
+    t = np.arange(0.0, 3 * wave.period, 1e-3)
+    theory = lambda s: wave.elevation(0.5, s)  # noqa: E731
+    # the dx = 0.01 m default preset's fitted values (1.04, 0.175 1/s, +0.4 %, 1.5 mm)
+    record = 1.04 * np.exp(-0.175 * t) * theory(1.004 * t) + 0.0015
+    fit = report.fit_standing_wave(t, record, theory)
+    # an exact model: the fit is limited only by the solver's tolerance
+    assert fit["amplitude"] == pytest.approx(1.04, rel=1e-6)
+    assert fit["decay_rate"] == pytest.approx(0.175, rel=1e-5)
+    assert fit["frequency_ratio"] == pytest.approx(1.004, rel=1e-8)
+    assert fit["offset"] == pytest.approx(0.0015, rel=1e-5)
+    assert fit["rms_residual"] < 1e-8

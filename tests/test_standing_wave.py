@@ -54,6 +54,13 @@ def test_wave_energy_is_neither_created_nor_lost_entirely(metrics):
     assert 0.2 < metrics["energy_retention_profile"] < 1.05
 
 
+def test_fit_leaves_less_than_the_raw_error(metrics):
+    # the fit starts from the theory itself (A = s = 1, lambda = b = 0), so least squares
+    # cannot end above rms_error_3T; a damped run needs a positive decay rate
+    assert metrics["rms_error_3T_fitted"] < metrics["rms_error_3T"]
+    assert metrics["fit_3T_decay_rate"] > 0
+
+
 def test_report_until_the_end_is_the_whole_report(run_file, metrics):
     cut = report.report(run_file, until=metrics["t_end"])
     for key in ("steps", "rms_error_3T", "energy_retention", "energy_retention_profile", "amplitude_ratio"):
