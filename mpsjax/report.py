@@ -279,8 +279,9 @@ def standing_wave(data: dict[str, Any]) -> dict[str, Any]:
     t_end = float(t[-1]) if len(t) else 0.0
     out["periods"] = t_end / T
     out["rms_error_3T"] = float(np.sqrt(np.mean((centre[early] - theory[early]) ** 2)) / a) if early.any() else None
-    if early.sum() > 8:
-        fit = fit_standing_wave(t[early], centre[early], lambda s: wave.elevation(0.5 * L, s))
+    fitted = early & np.isfinite(centre)  # a run that failed may have recorded a NaN
+    if fitted.sum() > 8:
+        fit = fit_standing_wave(t[fitted], centre[fitted], lambda s: wave.elevation(0.5 * L, s))
         out["fit_3T_amplitude"] = fit["amplitude"]
         out["fit_3T_decay_rate"] = fit["decay_rate"]
         out["fit_3T_frequency_ratio"] = fit["frequency_ratio"]
