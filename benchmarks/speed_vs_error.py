@@ -134,10 +134,14 @@ def plot(rows: list[dict], out: str, title: str) -> None:
     colours = {p: plt.cm.tab10(i) for i, p in enumerate(presets)}
     markers = {dx: m for dx, m in zip(dxs, "os^Dv<>")}
     fig, ax = plt.subplots(figsize=(8, 5.5))
-    ok = [r for r in rows if r.get("rms_error_3T") is not None and r.get("wall_per_simulated_second")]
-    for r in ok:
-        ax.scatter(r["wall_per_simulated_second"], r["rms_error_3T"], color=colours[r["preset"]],
-                   marker=markers[r["dx"]], s=60, edgecolor="k", linewidth=0.5)
+    drawn = [r for r in rows if r.get("rms_error_3T") is not None and r.get("wall_per_simulated_second")]
+    for r in drawn:
+        style = (dict(color=colours[r["preset"]], edgecolor="k") if r.get("rms_window_complete", True)
+                 else dict(facecolor="none", edgecolor=colours[r["preset"]]))
+        ax.scatter(r["wall_per_simulated_second"], r["rms_error_3T"], marker=markers[r["dx"]], s=60,
+                   linewidth=0.8, **style)
+    # a run stopped before 3 periods (hollow) has no comparable error: not on the front
+    ok = [r for r in drawn if r.get("rms_window_complete", True)]
     # Pareto front: no other run is both faster and more accurate
     front = sorted((r for r in ok if not any(
         o["wall_per_simulated_second"] <= r["wall_per_simulated_second"] and o["rms_error_3T"] <= r["rms_error_3T"]
@@ -151,14 +155,16 @@ def plot(rows: list[dict], out: str, title: str) -> None:
         ax.scatter([], [], color=colours[p], marker="o", label=p)
     for dx in dxs:
         ax.scatter([], [], color="w", edgecolor="k", marker=markers[dx], label=f"dx = {dx} m")
+    if len(ok) < len(drawn):
+        ax.scatter([], [], facecolor="none", edgecolor="0.4", marker="o", label="hollow: stopped before 3 T")
     ax.set_xscale("log")
     ax.set_xlabel("wall time per simulated second (s/s, compile excluded)")
     ax.set_ylabel("rms_error_3T (centre elevation vs 2nd-order theory, / a)")
     ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=7, loc="best")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # outside: no marker hidden
     ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
-    fig.savefig(out, dpi=100)
+    fig.savefig(out, dpi=100, bbox_inches="tight")
     plt.close(fig)
 
 
