@@ -194,6 +194,8 @@ def main(argv: list[str] | None = None) -> int:
     os.makedirs(args.runs_dir, exist_ok=True)
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     machine, device = machine_info()
+    # speeds compare only on one machine: each measured row says which CPU and day gave it
+    measured_on = {"cpu": machine["cpu"], "date": time.strftime("%Y-%m-%d")}
     rows = []
     previous = []
     if args.merge and os.path.exists(args.out):
@@ -218,12 +220,15 @@ def main(argv: list[str] | None = None) -> int:
                 row = {**collect(preset, dx, args.t_end, path), "returncode": 0,
                        "from_file": os.path.basename(os.path.realpath(path))}
             else:
-                row = measure(preset, dx, args.t_end, path, dt=args.dt, preconditioner=args.cg_preconditioner)
+                row = {**measure(preset, dx, args.t_end, path, dt=args.dt, preconditioner=args.cg_preconditioner),
+                       **measured_on}
             rows.append(row)
             save()  # a long matrix keeps what it has done
             print(json.dumps({k: row.get(k) for k in KEYS + ("returncode",)}), flush=True)
-    plot(all_rows(), os.path.splitext(args.out)[0] + ".png",
-         f"standing wave, t_end = {args.t_end} s, {machine['cpu']} ({machine['cpus']} cores), {device}")
+    cpus = sorted({r.get("cpu", "?") for r in all_rows()})
+    where = (f"{cpus[0]} ({machine['cpus']} cores), {device}" if len(cpus) == 1 else
+             f"speeds from {len(cpus)} CPUs ({', '.join(cpus)}): compare within one")
+    plot(all_rows(), os.path.splitext(args.out)[0] + ".png", f"standing wave, t_end = {args.t_end} s, {where}")
     print("wrote", args.out, "and", os.path.splitext(args.out)[0] + ".png")
     return 0 if all(r["returncode"] == 0 for r in rows) else 1
 
