@@ -129,7 +129,8 @@ def plot(rows: list[dict], out: str, title: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    presets = list(dict.fromkeys(r["preset"] for r in rows))
+    named = {r["preset"] for r in rows}  # the seed's order first: stable colours and legend
+    presets = [p for p in PRESETS if p in named] + sorted(named - set(PRESETS))
     dxs = sorted({r["dx"] for r in rows}, reverse=True)
     colours = {p: plt.cm.tab10(i) for i, p in enumerate(presets)}
     markers = {dx: m for dx, m in zip(dxs, "os^Dv<>")}
