@@ -40,6 +40,8 @@ def test_json_has_the_issue_keys_with_consistent_values(result):
     assert data["machine"]["cpus"] >= 1 and data["device"]
     (run,) = data["runs"]
     assert set(KEYS) <= set(run)
+    # speeds compare only on one CPU: a measured row names the machine's CPU and the day
+    assert run["cpu"] == data["machine"]["cpu"] and len(run["date"]) == len("2026-12-17")
     scene = scenes.standing_wave(dx=0.05)
     assert run["preset"] == "MPS-HS-HL-ECS-GC-DS" and run["dx"] == 0.05
     assert run["particles"] == scene.n
