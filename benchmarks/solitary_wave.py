@@ -17,14 +17,15 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import subprocess
 import sys
+import time
 
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
+from speed_vs_error import machine_info  # noqa: E402
 from standing_wave import PRESETS  # noqa: E402
 
 DEPTH = 0.1  # the scene's still depth h (m)
@@ -50,6 +51,7 @@ def main() -> None:
     os.makedirs(runs_dir, exist_ok=True)
     from mpsjax import report
 
+    machine, device = machine_info()
     rows, records = [], {}
     if os.path.exists(args.out):
         with open(args.out) as f:
@@ -68,11 +70,12 @@ def main() -> None:
         row = {"preset": preset, "variant": args.variant, "dx": args.dx, "length": args.length,
                "height_ratio": args.height_ratio}
         if args.reuse and os.path.exists(path) and previous:
-            row.update({k: previous[0][k] for k in ("returncode", "summary")})
+            row.update({k: previous[0][k] for k in ("returncode", "summary", "cpu", "date") if k in previous[0]})
         else:
             proc = subprocess.run(cmd, capture_output=True, text=True)
             line = [ln.strip() for ln in proc.stdout.splitlines() if "particle-steps/s" in ln]
-            row.update(returncode=proc.returncode, summary=line[0] if line else proc.stderr.strip()[-300:])
+            row.update(returncode=proc.returncode, summary=line[0] if line else proc.stderr.strip()[-300:],
+                       cpu=machine["cpu"], date=time.strftime("%Y-%m-%d"))
         if os.path.exists(path):
             m = report.report(path)
             row.update({k: m.get(k) for k in KEYS})
@@ -85,9 +88,8 @@ def main() -> None:
                                                                **{f"{x:g}": data[f"probes/height_x{x:.3f}"][::every].tolist() for x in m["gauges"]}}
         rows = [r for r in rows if _key(r) != key] + [row]
         print(json.dumps(row), flush=True)
-        machine = {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version()}
         with open(args.out, "w") as f:
-            json.dump({"machine": machine, "device": "cpu", "runs": rows, "records": records}, f, indent=1)
+            json.dump({"machine": machine, "device": device, "runs": rows, "records": records}, f, indent=1)
         plot(rows, records, args.out.replace(".json", ".png"))
         print("wrote", args.out, flush=True)
 
