@@ -272,14 +272,19 @@ def neighbour_format(repeats: int) -> list[dict]:
 
 def write_markdown(results: dict, path: str) -> None:
     m = results["machine"]
-    lines = [f"# Profile of one step ({m['cpu']}, {m['cpus']} cores, {results['device']}, jax {m['jax']})", "",
+    measured = results.get("measured_on", {})
+    cpus = sorted({v["cpu"] for v in measured.values()} or {m["cpu"]})
+    lines = [f"# Profile of one step ({' and '.join(cpus)}, {m['cpus']} cores, {results['device']}, jax {m['jax']})", "",
              "Written by `python benchmarks/profile.py`; numbers in `profile.json`.", ""]
+
+    def on(key: str) -> list[str]:  # which CPU and day measured a section
+        return [f"Measured on the {measured[key]['cpu']}, {measured[key]['date']}.", ""] if key in measured else []
     for pre in ("multigrid", "jacobi"):
         key = f"breakdown_{pre}"
         if key not in results:
             continue
         lines += [f"## Where one step's time goes: {pre} preconditioner (hydrostatic tank, {PRESET}, float64, "
-                  "cg_tol 1e-8)", "",
+                  "cg_tol 1e-8)", "", *on(key),
                   "| particles | slots | CG its | step ms | non-CG ms | CG ms (share) | ms / CG it | nbr check ms | "
                   "nbr rebuild ms | particle-steps/s |", "|---|---|---|---|---|---|---|---|---|---|"]
         for r in results[key]:
@@ -292,7 +297,7 @@ def write_markdown(results: dict, path: str) -> None:
         lines += ["", "Fitted exponents (time ~ N^k): " + ", ".join(
             f"{k} {v:.2f}" for k, v in e.items() if v is not None), ""]
     if "cg_variants" in results:
-        lines += ["## Preconditioner and warm start (standing wave, dx 0.02 m, 1,754 particles, 1 s, cg_tol 1e-8)", "",
+        lines += ["## Preconditioner and warm start (standing wave, dx 0.02 m, 1,754 particles, 1 s, cg_tol 1e-8)", "", *on("cg_variants"),
                   "| run | CG its mean / max | particle-steps/s |", "|---|---|---|"]
         lines += [f"| {r['tag']} | " + (f"failed: {r['error']} | |" if "error" in r else
                   f"{r['cg_iterations_mean']:.1f} / {r['cg_iterations_max']} | {r['particle_steps_per_second']:.3g} |")
@@ -304,7 +309,7 @@ def write_markdown(results: dict, path: str) -> None:
                                "centre_difference_from_float64_over_a")):
         if key not in results:
             continue
-        lines += [f"## {title}", "", "| run | CG its mean / max | particle-steps/s | rms_error_3T | "
+        lines += [f"## {title}", "", *on(key), "| run | CG its mean / max | particle-steps/s | rms_error_3T | "
                   "E_w/E_w0 | E_w/E_w0 (profile) | max diff of centre eta / a |", "|---|---|---|---|---|---|---|"]
         for r in results[key]:
             if "error" in r:
@@ -315,13 +320,13 @@ def write_markdown(results: dict, path: str) -> None:
                          f"{r['energy_retention_profile']:.4f} | {r.get(extra, 0.0):.2e} |")
         lines.append("")
     if "skin" in results:
-        lines += ["## Neighbour skin (dam break, 2,464 particles, 200 steps)", "",
+        lines += ["## Neighbour skin (dam break, 2,464 particles, 200 steps)", "", *on("skin"),
                   "| skin / l0 | ms per step | rebuilds | slots | CG its |", "|---|---|---|---|---|"]
         lines += [f"| {r['skin_over_l0']} | {r['ms_per_step']:.1f} | {r['neighbour_rebuilds']} | "
                   f"{r['slots_per_particle']} | {r['cg_iterations_mean']:.1f} |" for r in results["skin"]]
         lines.append("")
     if "format" in results:
-        lines += ["## jax-md list format (10k tank, cutoff 3.1 l0)", "",
+        lines += ["## jax-md list format (10k tank, cutoff 3.1 l0)", "", *on("format"),
                   "| format | capacity (slots per particle / pairs) | rebuild ms | number density ms |", "|---|---|---|---|"]
         lines += [f"| {r['format']} | {r['slots']:,} | {1e3 * r['rebuild_s']:.1f} | {1e3 * r['number_density_s']:.2f} |"
                   for r in results["format"]]
@@ -372,9 +377,11 @@ def main() -> int:
     os.makedirs(args.runs_dir, exist_ok=True)
     machine, device = machine_info()
     results = {"machine": machine, "device": device}
-    if os.path.exists(args.out):  # sections not re-run are kept
+    if os.path.exists(args.out):  # sections not re-run are kept, with the CPU and day that measured them
         with open(args.out) as f:
             results = {**json.load(f), "machine": machine, "device": device}
+    stamp = {"cpu": machine["cpu"], "date": time.strftime("%Y-%m-%d")}
+    measured = results.setdefault("measured_on", {})
     only = args.only.split(",")
 
     def save():
@@ -388,6 +395,7 @@ def main() -> int:
         if f"breakdown_{pre}" in only:
             results[f"breakdown_{pre}"] = breakdown(args.sizes.split(","), args.repeats, pre)
             results[f"exponents_{pre}"] = fit_exponents(results[f"breakdown_{pre}"])
+            measured[f"breakdown_{pre}"] = stamp
             plot(results, os.path.splitext(args.out)[0] + ".png",
                  f"one step, hydrostatic tank, {PRESET}, float64, {machine['cpu']} ({machine['cpus']} cores)")
             save()
@@ -395,6 +403,7 @@ def main() -> int:
                      ("skin", skin), ("format", lambda: neighbour_format(args.repeats))):
         if name in only:
             results[name] = fn()
+            measured[name] = stamp
             save()
     print("wrote", args.out)
     return 0
