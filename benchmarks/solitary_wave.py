@@ -31,7 +31,7 @@ from standing_wave import PRESETS  # noqa: E402
 DEPTH = 0.1  # the scene's still depth h (m)
 KEYS = ("status", "steps", "gauges", "a_over_h", "crest_time", "celerity", "celerity_theory",
         "celerity_theory_measured", "decay_vs_keulegan", "a_over_h_keulegan_9m", "still_level", "a_over_h_above_still",
-        "decay_vs_keulegan_above_still", "cg_iterations_mean")
+        "decay_vs_keulegan_above_still", "crest_growth", "cg_iterations_mean")
 
 
 def main() -> None:

@@ -350,7 +350,12 @@ def solitary_wave(data: dict[str, Any]) -> dict[str, Any]:
       gauges), with ``celerity_theory = sqrt(g (h + H))`` for the target H and for the
       measured first-gauge H (``celerity_theory_measured``);
     * ``decay_vs_keulegan``: a/h at the 9 m gauge over Keulegan's laminar prediction
-      from the 1 m value (2-D, bed only; benchmarks.md 2.4), when both gauges exist.
+      from the 1 m value (2-D, bed only; benchmarks.md 2.4), when both gauges exist;
+    * ``crest_growth``: the largest a/h of the later gauges over the first gauge's. A
+      solitary wave over a flat bed only decays (Keulegan), so a value above 1 by more
+      than the gauge noise (about +-0.02 in a/h measured at dx 0.01 m, i.e. ~1.07 on a
+      0.3 wave) says the gauge maxima are spikes of a noisy surface, not the crest, and
+      ``decay_vs_keulegan`` then measures the noise.
     """
     from .theory import GoringPaddle, keulegan_ratio
 
@@ -396,6 +401,7 @@ def solitary_wave(data: dict[str, Any]) -> dict[str, Any]:
     out["celerity"] = float(np.polyfit(crest_time, gauges, 1)[0]) if len(gauges) >= 2 else None
     out["celerity_theory"] = math.sqrt(g * (h + H))
     out["celerity_theory_measured"] = math.sqrt(g * h * (1 + a_over_h[0])) if a_over_h else None
+    out["crest_growth"] = max(a_over_h[1:]) / a_over_h[0] if len(a_over_h) >= 2 else None
     if 1.0 in gauges and 9.0 in gauges:
         a1, a9 = a_over_h[gauges.index(1.0)], a_over_h[gauges.index(9.0)]
         predicted = a1 * float(keulegan_ratio(a1, 8.0, h, nu=nu, g=g))

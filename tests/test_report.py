@@ -40,6 +40,19 @@ def test_solitary_decay_against_keulegan_is_one_for_a_keulegan_wave():
     assert m["decay_vs_keulegan"] == pytest.approx(1.0, abs=1e-3)
     assert m["a_over_h"][0] == pytest.approx(HEIGHT / DEPTH, rel=1e-3)
     assert m["celerity"] == pytest.approx(np.sqrt(G * (DEPTH + HEIGHT)), rel=1e-3)
+    # the wave only decays: the largest later crest is the 2 m one, Keulegan's 1 m decay
+    expected = float(keulegan_ratio(HEIGHT / DEPTH, 1.0, DEPTH, nu=NU, g=G))
+    assert m["crest_growth"] == pytest.approx(expected, rel=1e-3) and m["crest_growth"] < 1
+
+
+def test_crest_growth_flags_a_spike():
+    data = solitary_record(level_offset=0.0)
+    paddle = GoringPaddle(height=HEIGHT, depth=DEPTH, g=G)
+    t = data["probes/time"]
+    spike_time = 0.5 * paddle.duration + 3.0 / paddle.celerity + 0.05  # on the 3 m crest's back
+    data["probes/height_x3.000"] = data["probes/height_x3.000"] + 0.5 * HEIGHT * (np.abs(t - spike_time) < 2e-3)
+    m = report.solitary_wave(data)
+    assert m["crest_growth"] > 1.2  # a noisy surface's maximum, as MPS-HS-HL-ECS's 1.49 at 3 m
 
 
 def test_still_level_removes_an_expanded_lattice():
