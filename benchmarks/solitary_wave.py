@@ -4,7 +4,7 @@ One ``mpsjax run solitary-wave`` process per preset (sequential: 2 cores); HDF5 
 to benchmarks/results/runs/ (not committed). Writes benchmarks/results/solitary_wave.json
 (a/h per gauge, crest times, celerity, decay_vs_keulegan when the 1 m and 9 m gauges
 exist; rows are merged by (preset, dx, length), and the file is rewritten after every run, so
-presets can be run in separate invocations and a killed run keeps the finished ones) and solitary_wave.png (a/h against gauge position per preset, and the full
+presets can be run in separate invocations and a killed run keeps the finished ones) and solitary_wave.png (a/h against gauge position per preset, and the default
 preset's gauge records).
 
     python benchmarks/solitary_wave.py --dx 0.01 --length 10.5 --t-end 9.5   # the seed's gauges 1-9 m (~40 min a preset on CPU)
@@ -111,21 +111,31 @@ def plot(rows, records, out) -> None:
     from mpsjax.theory import keulegan_ratio
 
     fig, axes = plt.subplots(1, 2, figsize=(14, 4.5))
+    # the seed's Fig. 5: each preset's longest flume at the finest dx, colours in the seed's preset order
+    best = {}
     for r in rows:
         if r.get("gauges"):
-            line, = axes[0].plot(r["gauges"], r["a_over_h"], "o-", label=f"{_label(r)} (dx {r['dx']}, L {r['length']} m)")
-            if 1.0 in r["gauges"] and r.get("a_over_h_keulegan_9m"):  # Keulegan's decay from the 1 m crest
-                a1, x = r["a_over_h"][r["gauges"].index(1.0)], np.linspace(1.0, max(r["gauges"]), 50)
-                axes[0].plot(x, a1 * keulegan_ratio(a1, x - 1.0, DEPTH), ":", color=line.get_color(), lw=1)
+            key = _label(r)
+            if key not in best or (r["length"], -r["dx"]) > (best[key]["length"], -best[key]["dx"]):
+                best[key] = r
+    order = {p: k for k, p in enumerate(PRESETS)}
+    shown = sorted(best.values(), key=lambda r: (order.get(r["preset"], len(PRESETS)), r.get("variant", "")))
+    for r in shown:
+        colour = plt.cm.tab10(order.get(r["preset"], len(PRESETS)) % 10)
+        axes[0].plot(r["gauges"], r["a_over_h"], "o-", color=colour, label=f"{_label(r)} (dx {r['dx']}, L {r['length']} m)")
+        if 1.0 in r["gauges"] and r.get("a_over_h_keulegan_9m"):  # Keulegan's decay from the 1 m crest
+            a1, x = r["a_over_h"][r["gauges"].index(1.0)], np.linspace(1.0, max(r["gauges"]), 50)
+            axes[0].plot(x, a1 * keulegan_ratio(a1, x - 1.0, DEPTH), ":", color=colour, lw=1)
     if rows:
         axes[0].axhline(rows[0]["height_ratio"], color="k", ls="--", lw=0.7, label="target H/h")
     axes[0].plot([], [], "k:", lw=1, label="Keulegan's laminar decay from the 1 m crest")
     axes[0].set_xlabel("gauge position (m)")
-    axes[0].set_ylabel("a/h")
+    axes[0].set_ylabel("a/h (crest above the bed's still depth)")
     axes[0].legend(fontsize=7)
-    axes[0].set_title(f"solitary wave, dx = {rows[0]['dx'] if rows else '?'} m")
-    if records:
-        preset = list(records)[-1]
+    axes[0].set_title("solitary wave, H/h = 0.3: crest height per gauge")
+    if records:  # the default preset's gauges (else the last run's)
+        default = [k for k in records if k.startswith("MPS-HS-HL-ECS-GC-DS ")]
+        preset = max(default, key=lambda k: records[k]["time"][-1]) if default else list(records)[-1]
         rec = records[preset]
         for k, v in rec.items():
             if k != "time":
