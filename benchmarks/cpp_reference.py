@@ -16,8 +16,8 @@ dt, and
 
 Writes benchmarks/results/cpp_reference.json (runs one at a time: 2 cores).
 
-    python benchmarks/cpp_reference.py                       # dx 0.0073 / 0.0044 / 0.0029 m (2.5k / 6.9k / 15k particles)
-    python benchmarks/cpp_reference.py --dx 0.0044 --steps 200
+    python benchmarks/cpp_reference.py                       # dx 0.0073 / 0.0035 / 0.0025 m: 2,464 / 6,930 / 11,594 particles
+    python benchmarks/cpp_reference.py --dx 0.0035 --steps 200   # 6,930 particles (the issue quotes 6,955)
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ SOURCE = os.path.join(HERE, "cpp", "mps_reference.cpp")
 sys.path.insert(0, HERE)
 from speed_vs_error import machine_info  # noqa: E402
 
-DX = (0.0073, 0.0044, 0.0029)
+DX = (0.0073, 0.0035, 0.0025)
 
 
 def compile_reference(folder: str) -> str:
