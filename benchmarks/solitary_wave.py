@@ -4,8 +4,8 @@ One ``mpsjax run solitary-wave`` process per preset (sequential: 2 cores); HDF5 
 to benchmarks/results/runs/ (not committed). Writes benchmarks/results/solitary_wave.json
 (a/h per gauge, crest times, celerity, decay_vs_keulegan when the 1 m and 9 m gauges
 exist; rows are merged by (preset, dx, length), and the file is rewritten after every run, so
-presets can be run in separate invocations and a killed run keeps the finished ones) and solitary_wave.png (a/h against gauge position per preset, and the default
-preset's gauge records).
+presets can be run in separate invocations and a killed run keeps the finished ones) and solitary_wave.png (a/h against gauge position per preset; the default preset's
+gauge records, and those of the run with the largest crest_growth above 1.1).
 
     python benchmarks/solitary_wave.py --dx 0.01 --length 10.5 --t-end 9.5   # the seed's gauges 1-9 m (~40 min a preset on CPU)
     python benchmarks/solitary_wave.py --dx 0.01 --length 4 --presets MPS-HS-HL-ECS-GC,MPS-HS-HL-ECS-GC-DS
@@ -110,7 +110,7 @@ def plot(rows, records, out) -> None:
 
     from mpsjax.theory import keulegan_ratio
 
-    fig, axes = plt.subplots(1, 2, figsize=(14, 4.5))
+    fig, axes = plt.subplots(1, 3, figsize=(20, 4.8))
     # the seed's Fig. 5: each preset's longest flume at the finest dx, colours in the seed's preset order
     best = {}
     for r in rows:
@@ -133,17 +133,27 @@ def plot(rows, records, out) -> None:
     axes[0].set_ylabel("a/h (crest above the bed's still depth)")
     axes[0].legend(fontsize=7)
     axes[0].set_title("solitary wave, H/h = 0.3: crest height per gauge")
-    if records:  # the default preset's gauges (else the last run's)
-        default = [k for k in records if k.startswith("MPS-HS-HL-ECS-GC-DS ")]
-        preset = max(default, key=lambda k: records[k]["time"][-1]) if default else list(records)[-1]
-        rec = records[preset]
+    # gauge records: the default preset's, and the run whose later crests outgrow the first
+    # most (crest_growth: a noisy surface, whose gauge maxima are spikes)
+    default = [k for k in records if k.startswith("MPS-HS-HL-ECS-GC-DS ")]
+    panels = [max(default, key=lambda k: records[k]["time"][-1]) if default else (list(records) or [None])[-1]]
+    noisy = [r for r in shown if (r.get("crest_growth") or 0) > 1.1]
+    if noisy:
+        worst = max(noisy, key=lambda r: r["crest_growth"])
+        panels.append(f"{_label(worst)} dx{worst['dx']} L{worst['length']}")
+    for ax, name in zip(axes[1:], panels):
+        if name not in records:
+            continue
+        rec = records[name]
         for k, v in rec.items():
             if k != "time":
-                axes[1].plot(rec["time"], v, lw=0.8, label=f"x = {k} m")
-        axes[1].set_xlabel("t (s)")
-        axes[1].set_ylabel("surface height (m)")
-        axes[1].set_title(preset)
-        axes[1].legend(fontsize=7)
+                ax.plot(rec["time"], v, lw=0.8, label=f"x = {k} m")
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("surface height (m)")
+        ax.set_title(f"gauges: {name}", fontsize=10)
+        ax.legend(fontsize=7, ncol=3)
+    for ax in axes[1 + len(panels):]:
+        ax.set_visible(False)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
     plt.close(fig)
