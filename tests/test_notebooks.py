@@ -1,10 +1,12 @@
 """Every notebook in notebooks/ runs top to bottom without error (each checks physics with asserts).
 
 The notebooks are small (coarse dx, about a second of simulated time), but compiling
-dominates. Measured on the 2-core CI machine on 2026-12-16 (run alone): quickstart 34 s,
-schemes 98 s (7 presets, 7 compiles), calibration 110 s. The quickstart runs in CI; the other
-two would take CI past its 20 minutes on a slow day of this machine, so they run under
-``-m slow``.
+dominates. Measured on the 2-core CI machine, run alone: quickstart 34 s, schemes 98 s
+(7 presets, 7 compiles), calibration 110 s on the Intel Xeon (2026-12-16); 15 s, 38 s and
+45 s on the AMD EPYC (2026-12-17). Quickstart and schemes run in CI (the schemes notebook
+is also CI's check that the 7 presets run: ``tests/test_schemes.py`` runs them on a tank at
+rest under ``-m slow``); the calibration notebook would take CI on the Xeon to about 20 min
+(its gradient is checked in CI by ``tests/test_rollout.py``), so it runs under ``-m slow``.
 """
 
 import glob
@@ -30,7 +32,7 @@ def test_notebooks_are_committed_without_outputs():
                 assert not cell.outputs and cell.execution_count is None, f"{path}: clear the outputs"
 
 
-IN_CI = {"quickstart.ipynb"}
+IN_CI = {"quickstart.ipynb", "schemes.ipynb"}
 
 
 @pytest.mark.parametrize("path", [

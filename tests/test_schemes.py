@@ -1,8 +1,10 @@
 """Every scheme combination traces, compiles and runs (issue: all 64 combinations).
 
-CI runs the 7 seed presets; a fixed sample of 9 other combinations, the switches outside
-the 64 and all 64 are marked slow (``pytest -m slow``; CI budget, README *Tests*). Compile time dominates on CPU (about 4-6 s per
-combination on the 2-core CI machine).
+All of it is marked slow (``pytest -m slow``; CI budget, README *Tests*): the 7 seed presets
+on a tank at rest, a fixed sample of 9 other combinations, the switches outside the 64 and
+all 64. In CI the 7 presets run in ``notebooks/schemes.ipynb`` (standing wave, each to
+completion with finite energy, the GC presets near the theory). Compile time dominates on
+CPU (about 3-5 s per combination on the 2-core CI machine).
 """
 
 import itertools
@@ -16,8 +18,8 @@ FLAGS = ("hs", "hl", "ecs", "gc", "ds")
 ALL = [Schemes(**dict(zip(FLAGS, bits)), kernel=kernel)
        for bits in itertools.product([False, True], repeat=5) for kernel in ("standard", "wendland")]
 SAMPLE = [s for s in ALL if s.label not in PRESETS][::6][:9]
-FAST = ([pytest.param(Schemes.parse(p), id=p) for p in PRESETS]
-        + [pytest.param(s, id=s.label, marks=pytest.mark.slow) for s in SAMPLE])
+SAMPLED = [pytest.param(s, id=s.label, marks=pytest.mark.slow)  # CI budget: README *Tests*
+        for s in [Schemes.parse(p) for p in PRESETS] + SAMPLE]
 
 
 def run_small(schemes):
@@ -36,7 +38,7 @@ def check(schemes):
     assert ke_per_mass < 0.05 * gH
 
 
-@pytest.mark.parametrize("schemes", FAST)
+@pytest.mark.parametrize("schemes", SAMPLED)
 def test_combination_runs(schemes):
     check(schemes)
 
