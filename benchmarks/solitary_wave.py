@@ -3,11 +3,13 @@
 One ``mpsjax run solitary-wave`` process per preset (sequential: 2 cores); HDF5 runs go
 to benchmarks/results/runs/ (not committed). Writes benchmarks/results/solitary_wave.json
 (a/h per gauge, crest times, celerity, decay_vs_keulegan when the 1 m and 9 m gauges
-exist; rows are merged by (preset, dx, length), and the file is rewritten after every run, so
-presets can be run in separate invocations and a killed run keeps the finished ones) and solitary_wave.png (a/h against gauge position per preset; the default preset's
-gauge records, and those of the run with the largest crest_growth above 1.1).
+exist; rows are merged by (preset, dx, length) and carry the CPU and day of their run; the
+file is rewritten after every run, so presets can be run in separate invocations and a
+killed run keeps the finished ones) and solitary_wave.png (a/h against gauge position per
+preset; the default preset's gauge records, and those of the run with the largest
+crest_growth above 1.1).
 
-    python benchmarks/solitary_wave.py --dx 0.01 --length 10.5 --t-end 9.5   # the seed's gauges 1-9 m (~40 min a preset on CPU)
+    python benchmarks/solitary_wave.py --dx 0.01 --length 10.5 --t-end 9.5   # the seed's gauges 1-9 m (16-20 min a preset on the 2-core EPYC)
     python benchmarks/solitary_wave.py --dx 0.01 --length 4 --presets MPS-HS-HL-ECS-GC,MPS-HS-HL-ECS-GC-DS
     python benchmarks/solitary_wave.py ... --presets MPS-HS-HL-ECS-GC --variant "--gradient cmps --mixed-source"
 """
