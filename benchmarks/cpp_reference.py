@@ -44,7 +44,9 @@ def compile_reference(folder: str) -> str:
     """Build the C++ code; returns the executable's path."""
     exe = os.path.join(folder, "mps_reference")
     cmd = ["g++", "-O3", "-march=native", "-fopenmp", "-std=c++17", "-o", exe, SOURCE]
-    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"building the C++ reference failed ({' '.join(cmd)}):\n{proc.stderr[-2000:]}")
     return exe
 
 
@@ -64,8 +66,10 @@ def run_reference(exe: str, particles: str, l0: float, dt: float, steps: int, th
     if state:
         cmd += ["--state", state]
     env = dict(os.environ, OMP_NUM_THREADS=str(threads))
-    out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env).stdout
-    return json.loads(out.strip().splitlines()[-1])
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    if proc.returncode != 0:  # bad input, CG not converged (3), non-finite positions (4)
+        raise RuntimeError(f"the C++ reference stopped with code {proc.returncode}: {proc.stderr.strip()[-500:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
 def run_mpsjax(scene, dt: float, steps: int, schemes: str, preconditioner: str):

@@ -168,7 +168,7 @@ struct Solver {
   std::vector<int> csr_start, csr_col;
   std::vector<double> csr_val;
   long cg_total = 0;
-  int cg_max = 0;
+  int cg_max = 0, step_index = 0;
 
   explicit Solver(const Settings& settings) : s(settings) {
     std::ifstream in(s.input);
@@ -189,6 +189,7 @@ struct Solver {
   const int* neighbours(int i) const { return &nbrs.index[size_t(i) * nbrs.capacity]; }
 
   void step() {
+    ++step_index;
     const double dt = s.dt, l0 = s.l0;
     const double re_lap = s.re_lap * l0, re_pnd = s.re_pnd * l0, re_grad = s.re_grad * l0;
     if (nbrs.rebuilds == 0 || nbrs.stale(x, y, s.skin * l0)) nbrs.build(x, y, re_lap + s.skin * l0);
@@ -373,7 +374,8 @@ struct Solver {
       ++k;
     }
     if (rr > threshold2) {
-      std::fprintf(stderr, "CG did not converge in %d iterations\n", k);
+      std::fprintf(stderr, "CG did not converge in %d iterations at step %d (t = %g s)\n", k, step_index,
+                   step_index * s.dt);
       std::exit(3);
     }
     return k;
