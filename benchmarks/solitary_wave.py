@@ -138,15 +138,15 @@ def plot(rows, records, out) -> None:
     # gauge records: the default preset's, and the run whose later crests outgrow the first
     # most (crest_growth: a noisy surface, whose gauge maxima are spikes)
     default = [k for k in records if k.startswith("MPS-HS-HL-ECS-GC-DS ")]
-    panels = [max(default, key=lambda k: records[k]["time"][-1]) if default else (list(records) or [None])[-1]]
+    panels = [max(default, key=lambda k: records[k]["time"][-1])] if default else list(records)[-1:]
     noisy = [r for r in shown if (r.get("crest_growth") or 0) > 1.1]
     if noisy:
         worst = max(noisy, key=lambda r: r["crest_growth"])
         panels.append(f"{_label(worst)} dx{worst['dx']} L{worst['length']}")
     for ax, name in zip(axes[1:], panels):
-        if name not in records:
+        rec = records.get(name)
+        if rec is None:
             continue
-        rec = records[name]
         for k, v in rec.items():
             if k != "time":
                 ax.plot(rec["time"], v, lw=0.8, label=f"x = {k} m")

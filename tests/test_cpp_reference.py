@@ -32,7 +32,7 @@ STEPS = 400
 @pytest.fixture(scope="module")
 def codes(tmp_path_factory):
     if shutil.which("g++") is None:
-        pytest.skip("no g++ on this machine")
+        pytest.skip("no g++ here, so the C++ reference cannot be built (the CI machine has g++ 12)")
     folder = tmp_path_factory.mktemp("cpp")
     exe = cpp_reference.compile_reference(str(folder))
     scene = scenes.build("dam-break", dx=0.0146)

@@ -1,10 +1,10 @@
 """Every scheme combination traces, compiles and runs (issue: all 64 combinations).
 
-All of it is marked slow (``pytest -m slow``; CI budget, README *Tests*): the 7 seed presets
-on a tank at rest, a fixed sample of 9 other combinations, the switches outside the 64 and
-all 64. In CI the 7 presets run in ``notebooks/schemes.ipynb`` (standing wave, each to
-completion with finite energy, the GC presets near the theory). Compile time dominates on
-CPU (about 3-5 s per combination on the 2-core CI machine).
+Marked slow (``pytest -m slow``; CI budget, README *Tests*): all 64 on a tank at rest (the
+7 seed presets among them) and the switches outside the 64. In CI the 7 presets run in
+``notebooks/schemes.ipynb`` (standing wave, each to completion with finite energy, the GC
+presets near the theory). Compile time dominates on CPU (about 3-5 s per combination on
+the 2-core CI machine).
 """
 
 import itertools
@@ -12,14 +12,11 @@ import itertools
 import numpy as np
 import pytest
 
-from mpsjax import PRESETS, Config, Schemes, scenes, simulate
+from mpsjax import Config, Schemes, scenes, simulate
 
 FLAGS = ("hs", "hl", "ecs", "gc", "ds")
 ALL = [Schemes(**dict(zip(FLAGS, bits)), kernel=kernel)
        for bits in itertools.product([False, True], repeat=5) for kernel in ("standard", "wendland")]
-SAMPLE = [s for s in ALL if s.label not in PRESETS][::6][:9]
-SAMPLED = [pytest.param(s, id=s.label, marks=pytest.mark.slow)  # CI budget: README *Tests*
-        for s in [Schemes.parse(p) for p in PRESETS] + SAMPLE]
 
 
 def run_small(schemes):
@@ -36,11 +33,6 @@ def check(schemes):
     # "bounded": no blow-up. A particle falling freely for the whole 0.5 s would have
     # KE/m = (g t)^2/2 = 12 J/kg = 5 g H; a still tank stays far below 0.05 g H.
     assert ke_per_mass < 0.05 * gH
-
-
-@pytest.mark.parametrize("schemes", SAMPLED)
-def test_combination_runs(schemes):
-    check(schemes)
 
 
 # the switches outside the 64 (gradient form, mixed source, shifting), in the combinations
