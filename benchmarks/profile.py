@@ -6,20 +6,25 @@ function below, each selectable with ``--only``:
 
 * ``breakdown_multigrid``, ``breakdown_jacobi``: the hydrostatic tank (mostly fluid, like
   a flume) at about 2.5k, 5k, 10k, 20k, 40k and 80k particles, MPS-HS-HL-ECS-GC-DS,
-  float64, cg_tol 1e-8, with each CG preconditioner. From a
-  state a few steps after a hydrostatic start, each part is timed on its own, jitted,
-  as the median of repeated calls:
+  float64, cg_tol 1e-8, with each CG preconditioner. From a state a few steps after a
+  hydrostatic start, each variant runs as the driver runs it: a jitted ``lax.scan`` of
+  ``STEPS_PER_CALL`` steps; all sizes and variants are compiled first and then called in
+  turn, ``--repeats`` rounds, each keeping its fastest call (``_fastest``), per step:
 
   - ``step``: one whole step (``Model.step``);
   - ``non_cg``: the same step with ``cg_maxiter = 1``, i.e. everything but the CG
     iterations (neighbour checks, operators, PPE assembly, one PCG iteration);
   - ``cg_per_iteration = (step - non_cg) / (iterations - 1)``;
-  - ``neighbour_check``: ``update`` when no rebuild is due (a displacement test);
-  - ``neighbour_rebuild``: ``update`` forced to rebuild (cell list + candidate sort).
+  - ``neighbour_rebuild``: a step whose list is stale (so its first ``update`` rebuilds)
+    minus ``step``.
 
-  A step calls ``update`` twice (at r^k and r*); rebuilds happen about every 5 steps
-  on the dam break (``core_dam_break.json``: 40 rebuilds in 200 steps). The exponent of
-  each part is fitted over particle count.
+  Why a scan and not one jitted step per call (as up to 2026-12-17): a lone call allocates
+  its temporary buffers afresh and pays for touching them every time, a scan once per call.
+  Measured on the EPYC, 2.5k / 10k / 40k particles: 14.2 / 69.7 / 428 ms for a lone step
+  against 12.8 / 45.4 / 296 ms per step in a 10-step scan; a lone neighbour rebuild, 28 ms
+  at 6,930 particles, costs 13 ms inside a step. The tank is at rest, so its scan does
+  not rebuild: the dam break rebuilds about every 5 steps (``core_dam_break.json``: 40
+  rebuilds in 200 steps).
 * ``cg_variants``: the standing wave (dx 0.02 m, 1 s, cg_tol 1e-8) with the multigrid,
   Jacobi or no preconditioner, warm-started from the last pressure or from zero.
 * ``cg_tol``: the standing wave (dx 0.02 m, 2.5 s, MPS-HS-HL-ECS-GC-DS, default
@@ -57,6 +62,9 @@ PRESET = "MPS-HS-HL-ECS-GC-DS"
 SIZES = {"2.5k": 2500, "5k": 5000, "10k": 10000, "20k": 20000, "40k": 40000, "80k": 80000}
 
 
+STEPS_PER_CALL = 10
+
+
 def _median_time(fn, *args, repeats: int) -> float:
     import jax
 
@@ -67,6 +75,42 @@ def _median_time(fn, *args, repeats: int) -> float:
         jax.block_until_ready(fn(*args))
         times.append(time.perf_counter() - t0)
     return statistics.median(times)
+
+
+def _scan(model, params, dt, stale: bool):
+    """A jitted ``lax.scan`` of ``STEPS_PER_CALL`` steps, returning the CG iterations of
+    each (``stale``: the list's reference positions are moved away before every step, so
+    each step rebuilds once)."""
+    import jax
+
+    def body(carry, _):
+        st, nb = carry
+        if stale:
+            nb = nb.set(reference_position=nb.reference_position + 10.0 * model.l0)
+        st, nb, info = model.step(st, nb, params, dt)
+        return (st, nb), info.cg_iterations
+
+    return jax.jit(lambda st, nb: jax.lax.scan(body, (st, nb), None, length=STEPS_PER_CALL)[1])
+
+
+def _fastest(calls: dict, rounds: int) -> dict:
+    """Fastest wall time of each ``calls[key]()`` over ``rounds`` rounds that call every
+    one in turn.
+
+    On the shared 2-core VM one call can take 1.5x its usual time, and slow spells last
+    minutes (measured 2026-12-17: the same 5k-particle step 30 ms in one profile and 52 ms
+    in the next, and a median of 5 calls once gave a negative rebuild cost). Interleaving
+    all sizes and variants spreads the spells over all of them, and the fastest call is
+    the cost of the work itself."""
+    import jax
+
+    best = {key: np.inf for key in calls}
+    for _ in range(rounds):
+        for key, call in calls.items():
+            t0 = time.perf_counter()
+            jax.block_until_ready(call())
+            best[key] = min(best[key], time.perf_counter() - t0)
+    return best
 
 
 def _tank(target: int):
@@ -99,40 +143,34 @@ def _warm_state(model, scene, params, nbrs, dt, steps: int):
 
 
 def breakdown(sizes: list[str], repeats: int, preconditioner: str) -> list[dict]:
-    import jax
-
     from mpsjax import Config, Params, Schemes
     from mpsjax.step import Model
 
-    rows = []
+    rows, calls = [], {}
+    params = Params()
     for label in sizes:
         scene = _tank(SIZES[label])
         dt = scene.defaults["dt"]
         config = Config(schemes=Schemes.parse(PRESET), dt=dt, cg_preconditioner=preconditioner)
-        params = Params()
         model = Model.build(scene, config)
         nbrs = model.allocate(model.initial_state(scene))
-        state, nbrs, info = _warm_state(model, scene, params, nbrs, dt, steps=5)
-        iterations = int(info.cg_iterations)
+        state, nbrs, _ = _warm_state(model, scene, params, nbrs, dt, steps=5)
         one_iteration = Model.build(scene, config.replace(cg_maxiter=1))
-        t_step = _median_time(jax.jit(model.step), state, nbrs, params, dt, repeats=repeats)
-        t_non_cg = _median_time(jax.jit(one_iteration.step), state, nbrs, params, dt, repeats=repeats)
-        update = jax.jit(model.search.update)
-        t_check = _median_time(update, state.position, nbrs, repeats=repeats)
-        stale = nbrs.set(reference_position=nbrs.reference_position + 10.0 * scene.l0)
-        t_rebuild = _median_time(update, state.position, stale, repeats=repeats)
-        row = {
-            "size": label, "preconditioner": preconditioner, "particles": scene.n, "fluid_particles": scene.n_fluid, "dx": scene.l0,
-            "slots_per_particle": int(nbrs.idx.shape[1]), "cg_iterations": iterations,
-            "step_s": t_step, "non_cg_s": t_non_cg,
-            "cg_s": t_step - t_non_cg, "cg_per_iteration_s": (t_step - t_non_cg) / max(iterations - 1, 1),
-            "neighbour_check_s": t_check, "neighbour_rebuild_s": t_rebuild,
-            "particle_steps_per_second": scene.n / t_step,
-        }
-        rows.append(row)
+        for name, (variant, stale) in (("step", (model, False)), ("non_cg", (one_iteration, False)),
+                                       ("stale", (model, True))):
+            run = _scan(variant, params, dt, stale)
+            iterations = run(state, nbrs)  # compiles
+            calls[label, name] = lambda run=run, state=state, nbrs=nbrs: run(state, nbrs)
+        rows.append({"size": label, "preconditioner": preconditioner, "particles": scene.n,
+                     "fluid_particles": scene.n_fluid, "dx": scene.l0, "slots_per_particle": int(nbrs.idx.shape[1]),
+                     "cg_iterations": float(np.mean(iterations))})
+    best = _fastest(calls, repeats)
+    for row in rows:
+        t_step, t_non_cg, t_stale = (best[row["size"], name] / STEPS_PER_CALL for name in ("step", "non_cg", "stale"))
+        row.update(step_s=t_step, non_cg_s=t_non_cg, cg_s=t_step - t_non_cg,
+                   cg_per_iteration_s=(t_step - t_non_cg) / max(row["cg_iterations"] - 1, 1),
+                   neighbour_rebuild_s=t_stale - t_step, particle_steps_per_second=row["particles"] / t_step)
         print(json.dumps(row), flush=True)
-        del model, one_iteration, state, nbrs
-        jax.clear_caches()
     return rows
 
 
@@ -285,14 +323,14 @@ def write_markdown(results: dict, path: str) -> None:
             continue
         lines += [f"## Where one step's time goes: {pre} preconditioner (hydrostatic tank, {PRESET}, float64, "
                   "cg_tol 1e-8)", "", *on(key),
-                  "| particles | slots | CG its | step ms | non-CG ms | CG ms (share) | ms / CG it | nbr check ms | "
-                  "nbr rebuild ms | particle-steps/s |", "|---|---|---|---|---|---|---|---|---|---|"]
+                  "| particles | slots | CG its | step ms | non-CG ms | CG ms (share) | ms / CG it | "
+                  "nbr rebuild ms | particle-steps/s |", "|---|---|---|---|---|---|---|---|---|"]
         for r in results[key]:
             lines.append(
-                f"| {r['particles']:,} | {r['slots_per_particle']} | {r['cg_iterations']} | {1e3 * r['step_s']:.1f} | "
+                f"| {r['particles']:,} | {r['slots_per_particle']} | {r['cg_iterations']:.1f} | {1e3 * r['step_s']:.1f} | "
                 f"{1e3 * r['non_cg_s']:.1f} | {1e3 * r['cg_s']:.1f} ({r['cg_s'] / r['step_s']:.0%}) | "
-                f"{1e3 * r['cg_per_iteration_s']:.3f} | {1e3 * r['neighbour_check_s']:.2f} | "
-                f"{1e3 * r['neighbour_rebuild_s']:.1f} | {r['particle_steps_per_second']:.3g} |")
+                f"{1e3 * r['cg_per_iteration_s']:.3f} | {1e3 * r['neighbour_rebuild_s']:.1f} | "
+                f"{r['particle_steps_per_second']:.3g} |")
         e = results[f"exponents_{pre}"]
         lines += ["", "Fitted exponents (time ~ N^k): " + ", ".join(
             f"{k} {v:.2f}" for k, v in e.items() if v is not None), ""]

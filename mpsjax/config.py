@@ -249,8 +249,13 @@ class Config:
             free-surface particles.
         skin: neighbour-list skin (ratio of l0): the list is rebuilt only when a
             particle moved more than half of it.
-        capacity_multiplier: neighbour capacity over the initial count (>= 1.5:
-            lattice shells cross re under compression).
+        capacity_multiplier: neighbour capacity over the initial count. 1.25 gives 45
+            slots with the default radii: the 36 lattice neighbours within re_lap + skin =
+            3.6 l0, the 8 at sqrt(13) l0 = 3.606 l0 that enter under 0.16 % compression,
+            and one more; the next shell (4 l0) needs 10 %. Every pair operator and CG
+            product sweeps all slots, so fewer are faster: 1.25 against 1.5 (54 slots) made
+            the 6,930-particle dam break 15-20 % faster (EPYC, 2026-12-17), with no
+            overflow through the impact. An overflow reallocates with 1.5x the slots.
         dtype: ``"float64"`` or ``"float32"`` for the particle arrays.
         t_end: end time (s).
         output_every: interval of frames and of the HDF5 flushes (s).
@@ -279,7 +284,7 @@ class Config:
     restitution: float = 0.2
     gc_min_det: float = 0.3
     skin: float = 0.5
-    capacity_multiplier: float = 1.5
+    capacity_multiplier: float = 1.25
     dtype: str = "float64"
     t_end: float = 1.0
     output_every: float = 0.05
