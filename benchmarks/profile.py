@@ -18,6 +18,10 @@ function below, each selectable with ``--only``:
   - ``neighbour_rebuild``: a step whose list is stale (so its first ``update`` rebuilds)
     minus ``step``.
 
+  The ``cg_maxiter = 1`` scan moves the particles with an unconverged pressure; checked
+  (2.5k and 20k, both preconditioners): neither it nor ``step`` rebuilds in its 10 steps,
+  so ``non_cg`` holds no rebuild.
+
   Why a scan and not one jitted step per call (as up to 2026-12-17): a lone call allocates
   its temporary buffers afresh and pays for touching them every time, a scan once per call.
   Measured on the EPYC, 2.5k / 10k / 40k particles: 14.2 / 69.7 / 428 ms for a lone step

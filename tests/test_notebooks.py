@@ -24,7 +24,8 @@ def test_notebooks_are_found():
 
 
 def test_notebooks_are_committed_without_outputs():
-    nbformat = pytest.importorskip("nbformat")
+    import nbformat
+
     for path in NOTEBOOKS:
         nb = nbformat.read(path, as_version=4)
         for cell in nb.cells:
@@ -39,8 +40,9 @@ IN_CI = {"quickstart.ipynb", "schemes.ipynb"}
     p if os.path.basename(p) in IN_CI else pytest.param(p, marks=pytest.mark.slow)  # CI budget: README *Tests*
     for p in NOTEBOOKS], ids=os.path.basename)
 def test_notebook_executes(path, tmp_path, monkeypatch):
-    nbformat = pytest.importorskip("nbformat")
-    nbclient = pytest.importorskip("nbclient")
+    import nbclient  # test dependencies (pyproject [test]): missing means a broken install, not a skip
+    import nbformat
+
     monkeypatch.setenv("MPLBACKEND", "Agg")
     nb = nbformat.read(path, as_version=4)
     client = nbclient.NotebookClient(nb, timeout=300, kernel_name="python3",

@@ -104,7 +104,9 @@ def test_not_a_run_file_is_rejected(tmp_path):
 
 def test_vtk_xdmf_reader_reads_the_frames(run_file, tmp_path):
     """Only where VTK is installed (not a dependency): the values ParaView's XDMF reader gets."""
-    xdmf2 = pytest.importorskip("vtkmodules.vtkIOXdmf2")
+    xdmf2 = pytest.importorskip(
+        "vtkmodules.vtkIOXdmf2",
+        reason="VTK is not a dependency (a 100 MB wheel for one check); the XML and dataset checks above run everywhere")
     from vtkmodules.util.numpy_support import vtk_to_numpy
     from vtkmodules.vtkCommonExecutionModel import vtkStreamingDemandDrivenPipeline as pipeline
 
