@@ -88,7 +88,10 @@ class Hierarchy(eqx.Module):
     def build(cls, domain_lo, domain_hi, l0: float, radius: float, sweeps: int = 1,
               coarsest: int = COARSEST) -> "Hierarchy":
         """Grids over ``[domain_lo, domain_hi]`` for spacing ``l0`` and couplings that reach
-        ``radius``; coarsen until at most ``coarsest`` cells remain."""
+        ``radius``; coarsen until at most ``coarsest`` cells remain; ``sweeps`` >= 1 smoothing
+        sweeps before and after each coarse correction."""
+        if sweeps < 1:
+            raise ValueError(f"sweeps must be >= 1, got {sweeps}")
         h = 2.0 * l0
         shape = tuple(int(math.ceil((hi - lo) / h)) + 1 for lo, hi in zip(domain_lo, domain_hi))
         levels = [_Level(shape, int(math.ceil(radius / h)))]
@@ -216,9 +219,11 @@ class Multigrid(eqx.Module):
 
 def _vcycle(matvec, inverse_diagonal, restrict, prolong, r, sweeps, coarse_solve):
     """``sweeps`` damped-Jacobi sweeps from zero, the over-corrected coarse correction,
-    ``sweeps`` sweeps."""
-    x = jnp.zeros_like(r)
-    for _ in range(sweeps):
+    ``sweeps`` sweeps. The first sweep from zero needs no product (``A 0 = 0``): skipping
+    it saved 3 % of the step at 2,464 and 8 % at 9,198 particles (dam break, full preset,
+    A/B in one process, same iterations and pressure to the bit)."""
+    x = OMEGA * inverse_diagonal * r
+    for _ in range(sweeps - 1):
         x = x + OMEGA * inverse_diagonal * (r - matvec(x))
     x = x + OVERCORRECTION * prolong(coarse_solve(restrict(r - matvec(x))))
     for _ in range(sweeps):
