@@ -9,7 +9,9 @@ symmetric V-cycle of an aggregation multigrid whose coarse spaces are Cartesian 
   ``c``, 0 for Dirichlet and dummy rows), and the coarse operator is the Galerkin product
   ``A_1 = P^T A P``. Because couplings reach at most the largest operator radius ``r``,
   ``A_1`` is a ``(2s+1)^2``-point stencil on the grid, ``s = ceil(r / h)`` (5x5 for
-  ``r = 3.1 l0``);
+  ``r = 3.1 l0``). Where the domain is mostly empty (the dam break's tall tank: 28,832
+  cells for 7,116 particles that can be unknowns) the level stores only its occupied cells,
+  with a table of each stencil entry's row (:attr:`Hierarchy.active`);
 * level ``l + 1``: 2x2 cells of level ``l`` aggregated, ``A_{l+1} = P_l^T A_l P_l`` (again a
   stencil, radius ``ceil(s/2)``), until at most ``COARSEST`` cells remain, where the
   system is solved exactly (dense Cholesky; empty cells get an identity row).
@@ -53,6 +55,13 @@ break and tank and worse on the shallow flume (1.6: 15.6); scaling the particle 
 gains little (dam break 9,198: 27.6). Any factor > 0 keeps the cycle SPD; the recursion
 compounds it (top eigenvalue of ``M A`` 2.9 at 1.8 on the 3-level test problem), so the
 two-grid bound of 2 does not apply."""
+ACTIVE_FRACTION = 0.3
+"""Level 1 stores only its occupied cells when the particles that can be PPE unknowns are
+at most this fraction of its cells (:attr:`Hierarchy.active`). Measured per step (dam
+break, full preset, A/B in one process, each variant twice, 2026-12-17): 0.82-0.91x at
+38,500 particles (0.25 of the cells), 0.89-0.97x at 9,198 (0.25), 1.05-1.08x at 2,464
+(0.33, where building the occupied-cell table costs more than it saves); the standing wave
+(1.6) and the solitary flume (1.04) have fewer cells than particles."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,13 +92,19 @@ class Hierarchy(eqx.Module):
     spacing: float = eqx.field(static=True)
     levels: tuple[_Level, ...] = eqx.field(static=True)
     sweeps: int = eqx.field(static=True)
+    active: int | None = eqx.field(static=True, default=None)
+    """Rows of the level-1 stencil when only the occupied cells are stored (None: the
+    whole grid): at most one cell per particle, so the particle count bounds it."""
 
     @classmethod
     def build(cls, domain_lo, domain_hi, l0: float, radius: float, sweeps: int = 1,
-              coarsest: int = COARSEST) -> "Hierarchy":
+              coarsest: int = COARSEST, particles: int | None = None) -> "Hierarchy":
         """Grids over ``[domain_lo, domain_hi]`` for spacing ``l0`` and couplings that reach
         ``radius``; coarsen until at most ``coarsest`` cells remain; ``sweeps`` >= 1 smoothing
-        sweeps before and after each coarse correction."""
+        sweeps before and after each coarse correction. With ``particles`` (the PPE rows
+        that can be unknowns) and fewer than ``ACTIVE_FRACTION`` of the level-1 cells, level
+        1 stores only its occupied cells (at most ``particles``, which must bound the
+        unknowns: ``Model`` passes the non-dummy count)."""
         if sweeps < 1:
             raise ValueError(f"sweeps must be >= 1, got {sweeps}")
         h = 2.0 * l0
@@ -98,7 +113,11 @@ class Hierarchy(eqx.Module):
         while levels[-1].cells > coarsest:
             last = levels[-1]
             levels.append(_Level(tuple((g + 1) // 2 for g in last.shape), max(1, (last.radius + 1) // 2)))
-        return cls(origin=tuple(float(v) for v in domain_lo), spacing=h, levels=tuple(levels), sweeps=sweeps)
+        active = None
+        if particles is not None and len(levels) > 1 and particles <= ACTIVE_FRACTION * levels[0].cells:
+            active = particles
+        return cls(origin=tuple(float(v) for v in domain_lo), spacing=h, levels=tuple(levels), sweeps=sweeps,
+                   active=active)
 
     def cell_of(self, position: Float[Array, "n 2"]) -> Int[Array, " n"]:
         """Flat level-1 cell index of each position (clamped into the grid)."""
@@ -109,27 +128,26 @@ class Hierarchy(eqx.Module):
         return ix * gy + iy
 
 
-def _coarsening_map(fine: _Level, coarse: _Level) -> tuple[np.ndarray, np.ndarray]:
-    """For every (fine cell, stencil entry): the segment (coarse cell, coarse entry) it adds
-    to in the Galerkin product, and whether the entry's target cell lies in the grid."""
-    gx, gy = fine.shape
-    cx, cy = np.meshgrid(np.arange(gx), np.arange(gy), indexing="ij")
-    cell = np.stack([cx.ravel(), cy.ravel()], -1)[:, None, :]  # (cells, 1, 2)
-    target = cell + _offsets(fine.radius)[None]  # (cells, w^2, 2)
-    inside = np.all((target >= 0) & (target < np.asarray(fine.shape)), -1)
+def _coarsening_map(fine: _Level, coarse: _Level, cells) -> tuple[Array, Array]:
+    """For every (fine cell in ``cells``, flat indices, stencil entry): the segment (coarse
+    cell, coarse entry) it adds to in the Galerkin product, and whether the entry's target
+    cell lies in the grid."""
+    gy = fine.shape[1]
+    cell = jnp.stack([cells // gy, cells % gy], -1)[:, None, :]  # (cells, 1, 2)
+    target = cell + jnp.asarray(_offsets(fine.radius))[None]  # (cells, w^2, 2)
+    inside = jnp.all((target >= 0) & (target < jnp.asarray(fine.shape)), -1)
     big = cell // 2
     offset = target // 2 - big  # in [-radius', radius']
     r = coarse.radius
     entry = (offset[..., 0] + r) * coarse.width + (offset[..., 1] + r)
-    coarse_cell = big[..., 0] * coarse.shape[1] + big[..., 1]
-    segment = np.broadcast_to(coarse_cell, entry.shape) * coarse.width**2 + entry
-    return segment.ravel().astype(np.int32), inside.ravel()
+    segment = (big[..., 0] * coarse.shape[1] + big[..., 1]) * coarse.width**2 + entry
+    return segment.ravel(), inside.ravel()
 
 
-def _parent(fine: _Level, coarse: _Level) -> np.ndarray:
-    """Flat index of the coarse cell holding each fine cell (2x2 aggregation)."""
-    cx, cy = np.meshgrid(np.arange(fine.shape[0]), np.arange(fine.shape[1]), indexing="ij")
-    return ((cx // 2) * coarse.shape[1] + cy // 2).ravel().astype(np.int32)
+def _parent(fine: _Level, coarse: _Level, cells) -> Array:
+    """Flat index of the coarse cell holding each fine cell of ``cells`` (2x2 aggregation)."""
+    gy = fine.shape[1]
+    return (cells // gy // 2) * coarse.shape[1] + (cells % gy) // 2
 
 
 def _stencil_matvec(level: _Level, stencil: Float[Array, "c w2"], x: Float[Array, " c"]) -> Float[Array, " c"]:
@@ -142,16 +160,37 @@ def _stencil_matvec(level: _Level, stencil: Float[Array, "c w2"], x: Float[Array
     return out.ravel()
 
 
+def _active_matvec(stencil: Float[Array, "a w2"], neighbours: Int[Array, "a w2"], x: Float[Array, " a"]) -> Float[Array, " a"]:
+    """Stencil product on the occupied cells; ``neighbours`` points at ``a`` (a zero) for
+    stencil entries on unoccupied cells."""
+    return jnp.sum(stencil * _materialised(jnp.append(x, 0.0))[neighbours], axis=1)
+
+
+def _materialised(v: Array) -> Array:
+    """``v``, computed once into memory before it is gathered from.
+
+    XLA fuses a producer into the gather that reads it and then recomputes it for every
+    index read: the occupied-cell level's post-smoothed values, with the coarser level's
+    stencil product inside, were recomputed 25 times per cell and once per particle (the
+    V-cycle took 1.2-1.5x longer than on the whole grid). A conditional is a fusion
+    boundary that XLA keeps when its branches differ (``lax.optimization_barrier`` did not
+    stop the fusion, and identical branches are folded away); the other branch only
+    turns a non-finite first entry into NaN everywhere, which the run reports anyway."""
+    return jax.lax.cond(jnp.isfinite(v[0]), lambda u: u, lambda u: jnp.full_like(u, jnp.nan), v)
+
+
 class Multigrid(eqx.Module):
     """The V-cycle preconditioner ``z = M r`` for one PPE operator (build per step)."""
 
     hierarchy: Hierarchy
     operator: object  # pressure.PoissonOperator
-    cell: Int[Array, " n"]
+    row: Int[Array, " n"]  # level-1 row of each particle: its cell, or its cell's slot among the occupied
     prolongation: Float[Array, " n"]  # 1 on PPE unknowns, 0 elsewhere
-    stencils: tuple  # per structured level except the coarsest: (cells, width^2)
+    stencils: tuple  # per structured level except the coarsest: (rows, width^2)
     inverse_diagonals: tuple  # Jacobi smoother of the particle level and of each stencil level
     coarse_cholesky: Float[Array, "c c"]
+    active_cells: Int[Array, " a"] | None  # flat cell of each occupied-cell row (hierarchy.active)
+    active_neighbours: Int[Array, "a w2"] | None  # row of each stencil entry's cell (a: unoccupied)
 
     @classmethod
     def build(cls, hierarchy: Hierarchy, operator, position: Float[Array, "n 2"]) -> "Multigrid":
@@ -160,43 +199,59 @@ class Multigrid(eqx.Module):
         first = hierarchy.levels[0]
         cell = hierarchy.cell_of(position)
         weight = operator.unknown.astype(operator.diagonal.dtype)
+        row, rows, active_cells, active_neighbours = cell, first.cells, None, None
+        if hierarchy.active is not None:
+            # rows: the occupied cells in flat order (empty rows past the last: inert)
+            rows = hierarchy.active
+            occupied = jnp.zeros(first.cells, bool).at[cell].max(operator.unknown)
+            slot = jnp.cumsum(occupied) - 1
+            active_cells = jnp.nonzero(occupied, size=rows, fill_value=first.cells)[0]
+            row = jnp.where(operator.unknown, slot[cell], 0)
+            gx, gy = first.shape
+            target = jnp.stack([active_cells // gy, active_cells % gy], -1)[:, None, :] + _offsets(first.radius)
+            inside = jnp.all((target >= 0) & (target < jnp.asarray(first.shape)), -1)
+            flat = jnp.where(inside, target[..., 0] * gy + target[..., 1], 0)
+            active_neighbours = jnp.where(inside & occupied[flat], slot[flat], rows)
         # A_1 = P^T A P: off-diagonal -K_ij at (cell_i, cell_j - cell_i), diagonal at (cell_i, 0)
         gy = first.shape[1]
         cj = cell[operator.j]
         dx = jnp.clip(cj // gy - (cell // gy)[:, None], -first.radius, first.radius)
         dy = jnp.clip(cj % gy - (cell % gy)[:, None], -first.radius, first.radius)
         entry = (dx + first.radius) * first.width + (dy + first.radius)
-        segment = cell[:, None] * first.width**2 + entry
+        segment = row[:, None] * first.width**2 + entry
         off = -operator.coupling  # already zero unless both ends are unknowns (pressure.assemble)
         centre = first.radius * first.width + first.radius
         values = jnp.concatenate([off.ravel(), weight * operator.diagonal])
-        segments = jnp.concatenate([segment.ravel(), cell * first.width**2 + centre])
-        stencil = jax.ops.segment_sum(values, segments, num_segments=first.cells * first.width**2)
-        stencils = [stencil.reshape(first.cells, first.width**2)]
-        for fine, coarse in zip(hierarchy.levels[:-1], hierarchy.levels[1:]):
-            seg, inside = _coarsening_map(fine, coarse)
-            flat = jnp.where(jnp.asarray(inside), stencils[-1].ravel(), 0.0)
-            stencils.append(jax.ops.segment_sum(flat, jnp.asarray(seg), num_segments=coarse.cells * coarse.width**2)
+        segments = jnp.concatenate([segment.ravel(), row * first.width**2 + centre])
+        stencil = jax.ops.segment_sum(values, segments, num_segments=rows * first.width**2)
+        stencils = [stencil.reshape(rows, first.width**2)]
+        for index, (fine, coarse) in enumerate(zip(hierarchy.levels[:-1], hierarchy.levels[1:])):
+            cells = active_cells if index == 0 and active_cells is not None else np.arange(fine.cells)
+            seg, inside = _coarsening_map(fine, coarse, cells)
+            flat = jnp.where(inside, stencils[-1].ravel(), 0.0)
+            stencils.append(jax.ops.segment_sum(flat, seg, num_segments=coarse.cells * coarse.width**2)
                             .reshape(coarse.cells, coarse.width**2))
         coarse_cholesky = _dense_cholesky(hierarchy.levels[-1], stencils[-1])
         inverse_diagonals = [1.0 / operator.diagonal]  # computed once here, not per CG iteration
         for level, st in zip(hierarchy.levels[:-1], stencils[:-1]):
             centre = st[:, level.radius * level.width + level.radius]
             inverse_diagonals.append(jnp.where(centre > 0, 1.0 / jnp.where(centre > 0, centre, 1.0), 0.0))
-        return cls(hierarchy=hierarchy, operator=operator, cell=cell, prolongation=weight,
+        return cls(hierarchy=hierarchy, operator=operator, row=row, prolongation=weight,
                    stencils=tuple(stencils[:-1]), inverse_diagonals=tuple(inverse_diagonals),
-                   coarse_cholesky=coarse_cholesky)
+                   coarse_cholesky=coarse_cholesky, active_cells=active_cells, active_neighbours=active_neighbours)
 
     def __call__(self, r: Float[Array, " n"]) -> Float[Array, " n"]:
-        op = self.operator
+        rows = self.stencils[0].shape[0] if self.stencils else self.hierarchy.levels[0].cells
 
         def restrict(v):
-            return jax.ops.segment_sum(self.prolongation * v, self.cell, num_segments=self.hierarchy.levels[0].cells)
+            return jax.ops.segment_sum(self.prolongation * v, self.row, num_segments=rows)
 
         def prolong(e):
-            return self.prolongation * e[self.cell]
+            if self.active_cells is not None:
+                e = _materialised(e)
+            return self.prolongation * e[self.row]
 
-        return _vcycle(op, self.inverse_diagonals[0], restrict, prolong, r, self.hierarchy.sweeps,
+        return _vcycle(self.operator, self.inverse_diagonals[0], restrict, prolong, r, self.hierarchy.sweeps,
                        lambda rc: self._coarse(0, rc))
 
     def _coarse(self, index: int, r: Float[Array, " c"]) -> Float[Array, " c"]:
@@ -204,17 +259,22 @@ class Multigrid(eqx.Module):
         if index == len(levels) - 1:
             return jax.scipy.linalg.cho_solve((self.coarse_cholesky, True), r)
         level, stencil = levels[index], self.stencils[index]
-        parent = jnp.asarray(_parent(level, levels[index + 1]))
+        active = index == 0 and self.active_cells is not None
+        if active:
+            parent = _parent(level, levels[1], self.active_cells)  # past the grid for empty rows: dropped
+            matvec = lambda x: _active_matvec(stencil, self.active_neighbours, x)  # noqa: E731
+        else:
+            parent = _parent(level, levels[index + 1], np.arange(level.cells))
+            matvec = lambda x: _stencil_matvec(level, stencil, x)  # noqa: E731
 
         def restrict(v):
             return jax.ops.segment_sum(v, parent, num_segments=levels[index + 1].cells)
 
         def prolong(e):
-            return e[parent]
+            return (_materialised(e) if active else e)[parent]
 
-        return _vcycle(lambda x: _stencil_matvec(level, stencil, x), self.inverse_diagonals[index + 1], restrict,
-                       prolong, r,
-                       self.hierarchy.sweeps, lambda rc: self._coarse(index + 1, rc))
+        return _vcycle(matvec, self.inverse_diagonals[index + 1], restrict, prolong, r, self.hierarchy.sweeps,
+                       lambda rc: self._coarse(index + 1, rc))
 
 
 def _vcycle(matvec, inverse_diagonal, restrict, prolong, r, sweeps, coarse_solve):

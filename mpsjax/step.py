@@ -30,6 +30,7 @@ import dataclasses
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
 from . import diagnostics, kernels, multigrid, neighbours, operators, pressure
@@ -105,7 +106,8 @@ class Model:
             ref_grad=kernels.lattice_reference(s.kernel, re_grad, l0),
             ref_lap=kernels.lattice_reference(s.kernel, re_lap, l0),
             gauges=tuple(scene.gauges), probes=tuple(scene.pressure_probes), motion=scene.motion,
-            coarse_grids=multigrid.Hierarchy.build(scene.domain_lo, scene.domain_hi, l0, search.radius)
+            coarse_grids=multigrid.Hierarchy.build(scene.domain_lo, scene.domain_hi, l0, search.radius,
+                                                   particles=int(np.sum(scene.kind != DUMMY)))
             if config.cg_preconditioner == "multigrid" else None,
         )
 

@@ -61,6 +61,28 @@ def test_overcorrection_lifts_the_bottom_of_the_spectrum_and_keeps_the_cycle_spd
     assert large[0] > 0
 
 
+def test_occupied_cell_level_is_the_same_cycle_as_the_whole_grid(problem):
+    """Level 1 stored as its occupied cells only (``Hierarchy.active``) is a re-indexing:
+    the same preconditioner, to round-off (the Galerkin sums run in another order)."""
+    pos, op, unknown, mg = problem
+    h = mg.hierarchy
+    active = multigrid.Hierarchy(origin=h.origin, spacing=h.spacing, levels=h.levels, sweeps=h.sweeps,
+                                 active=pos.shape[0])  # one row per particle bounds the occupied cells
+    compact = multigrid.Multigrid.build(active, op, pos)
+    occupied = np.unique(np.asarray(mg.row)[np.asarray(unknown)]).size
+    assert occupied < h.levels[0].cells  # the disc leaves cells of the grid empty
+    assert int(np.sum(np.asarray(compact.active_cells) < h.levels[0].cells)) == occupied
+    m, m_compact = dense(mg, pos.shape[0]), dense(compact, pos.shape[0])
+    np.testing.assert_allclose(m_compact, m, rtol=0, atol=1e-12 * np.abs(m).max())
+
+
+def test_hierarchy_stores_occupied_cells_only_for_sparse_domains():
+    lo, hi = (0.0, 0.0), (40 * L0, 40 * L0)  # 21 x 21 cells of 2 l0
+    assert multigrid.Hierarchy.build(lo, hi, L0, 3.1 * L0, particles=100).active == 100  # 0.23 of the cells
+    assert multigrid.Hierarchy.build(lo, hi, L0, 3.1 * L0, particles=400).active is None
+    assert multigrid.Hierarchy.build(lo, hi, L0, 3.1 * L0).active is None
+
+
 def test_multigrid_cg_matches_the_dense_solve_in_fewer_iterations(problem):
     pos, op, unknown, mg = problem
     n = pos.shape[0]
