@@ -241,7 +241,8 @@ class Multigrid(eqx.Module):
                    coarse_cholesky=coarse_cholesky, active_cells=active_cells, active_neighbours=active_neighbours)
 
     def __call__(self, r: Float[Array, " n"]) -> Float[Array, " n"]:
-        rows = self.stencils[0].shape[0] if self.stencils else self.hierarchy.levels[0].cells
+        h = self.hierarchy
+        rows = h.active if h.active is not None else h.levels[0].cells
 
         def restrict(v):
             return jax.ops.segment_sum(self.prolongation * v, self.row, num_segments=rows)
@@ -251,7 +252,7 @@ class Multigrid(eqx.Module):
                 e = _materialised(e)
             return self.prolongation * e[self.row]
 
-        return _vcycle(self.operator, self.inverse_diagonals[0], restrict, prolong, r, self.hierarchy.sweeps,
+        return _vcycle(self.operator, self.inverse_diagonals[0], restrict, prolong, r, h.sweeps,
                        lambda rc: self._coarse(0, rc))
 
     def _coarse(self, index: int, r: Float[Array, " c"]) -> Float[Array, " c"]:
@@ -261,7 +262,8 @@ class Multigrid(eqx.Module):
         level, stencil = levels[index], self.stencils[index]
         active = index == 0 and self.active_cells is not None
         if active:
-            parent = _parent(level, levels[1], self.active_cells)  # past the grid for empty rows: dropped
+            # empty rows (past the last occupied): zero residual, and no particle or stencil entry reads them
+            parent = _parent(level, levels[1], self.active_cells)
             matvec = lambda x: _active_matvec(stencil, self.active_neighbours, x)  # noqa: E731
         else:
             parent = _parent(level, levels[index + 1], np.arange(level.cells))
