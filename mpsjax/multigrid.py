@@ -128,14 +128,23 @@ class Hierarchy(eqx.Module):
         return ix * gy + iy
 
 
-def _coarsening_map(fine: _Level, coarse: _Level, cells) -> tuple[Array, Array]:
+def _stencil_targets(level: _Level, cells):
+    """For the flat cells ``cells`` of ``level``: their grid coordinates (cells, 1, 2), the
+    coordinates of every stencil entry's target cell (cells, w^2, 2), and whether it lies in
+    the grid. numpy for a static cell list (constants of the trace), jnp for a traced one."""
+    xp = np if isinstance(cells, np.ndarray) else jnp
+    gy = level.shape[1]
+    cell = xp.stack([cells // gy, cells % gy], -1)[:, None, :]
+    target = cell + _offsets(level.radius)[None]
+    inside = xp.all((target >= 0) & (target < np.asarray(level.shape)), -1)
+    return cell, target, inside
+
+
+def _coarsening_map(fine: _Level, coarse: _Level, cells):
     """For every (fine cell in ``cells``, flat indices, stencil entry): the segment (coarse
     cell, coarse entry) it adds to in the Galerkin product, and whether the entry's target
     cell lies in the grid."""
-    gy = fine.shape[1]
-    cell = jnp.stack([cells // gy, cells % gy], -1)[:, None, :]  # (cells, 1, 2)
-    target = cell + jnp.asarray(_offsets(fine.radius))[None]  # (cells, w^2, 2)
-    inside = jnp.all((target >= 0) & (target < jnp.asarray(fine.shape)), -1)
+    cell, target, inside = _stencil_targets(fine, cells)
     big = cell // 2
     offset = target // 2 - big  # in [-radius', radius']
     r = coarse.radius
@@ -207,10 +216,8 @@ class Multigrid(eqx.Module):
             slot = jnp.cumsum(occupied) - 1
             active_cells = jnp.nonzero(occupied, size=rows, fill_value=first.cells)[0]
             row = jnp.where(operator.unknown, slot[cell], 0)
-            gx, gy = first.shape
-            target = jnp.stack([active_cells // gy, active_cells % gy], -1)[:, None, :] + _offsets(first.radius)
-            inside = jnp.all((target >= 0) & (target < jnp.asarray(first.shape)), -1)
-            flat = jnp.where(inside, target[..., 0] * gy + target[..., 1], 0)
+            _, target, inside = _stencil_targets(first, active_cells)
+            flat = jnp.where(inside, target[..., 0] * first.shape[1] + target[..., 1], 0)
             active_neighbours = jnp.where(inside & occupied[flat], slot[flat], rows)
         # A_1 = P^T A P: off-diagonal -K_ij at (cell_i, cell_j - cell_i), diagonal at (cell_i, 0)
         gy = first.shape[1]
@@ -294,11 +301,8 @@ def _vcycle(matvec, inverse_diagonal, restrict, prolong, r, sweeps, coarse_solve
 
 
 def _dense_cholesky(level: _Level, stencil: Float[Array, "c w2"]) -> Float[Array, "c c"]:
-    gx, gy = level.shape
-    cx, cy = np.meshgrid(np.arange(gx), np.arange(gy), indexing="ij")
-    cell = np.stack([cx.ravel(), cy.ravel()], -1)[:, None, :]
-    target = cell + _offsets(level.radius)[None]
-    inside = np.all((target >= 0) & (target < np.asarray(level.shape)), -1)
+    gy = level.shape[1]
+    _, target, inside = _stencil_targets(level, np.arange(level.cells))
     cell_index, entry_index = np.nonzero(inside)
     cols = target[cell_index, entry_index, 0] * gy + target[cell_index, entry_index, 1]
     dense = jnp.zeros((level.cells, level.cells), stencil.dtype).at[cell_index, cols].add(
