@@ -105,7 +105,8 @@ def plot(path: str) -> None:
     import numpy as np
 
     with open(path) as f:
-        runs = json.load(f)["runs"]
+        result = json.load(f)
+    runs = result["runs"]
     n = np.array([r["particles"] for r in runs], float)
     ms = np.array([r["ms_per_step"] for r in runs])
     cg = np.array([r["cg_iterations_mean"] for r in runs])
@@ -118,7 +119,8 @@ def plot(path: str) -> None:
     ax[1].semilogx(n, cg, "s-")
     ax[1].set_xlabel("particles")
     ax[1].set_ylabel("CG iterations per step (tol 1e-8)")
-    fig.suptitle(f"dam break, {runs[0]['schemes']}, CPU (2-core Xeon), {runs[0]['dtype']}, "
+    machine = result["machine"]
+    fig.suptitle(f"dam break, {runs[0]['schemes']}, {machine['cpu']} ({machine['cpus']} cores), {runs[0]['dtype']}, "
                  f"{runs[0].get('preconditioner', 'jacobi')} preconditioner")
     fig.tight_layout()
     fig.savefig(os.path.splitext(path)[0] + ".png", dpi=100)

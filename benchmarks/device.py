@@ -1,0 +1,145 @@
+"""Throughput on whatever device JAX sees: the issue-6 GPU check, prepared for a lent machine.
+
+Issue 6 asks, when a GPU is available, for particle-steps per second on the 40k-particle
+solitary-wave flume (target >= 5e7) and the core dam-break sizes there. A lent machine
+gives a session about 15 minutes of device time in all, so this is one script of a few
+minutes that runs, in order of importance, and rewrites its JSON after every run (a run
+stopped at its time limit keeps the finished rows):
+
+* ``flume``: the solitary-wave flume, dx 5 mm, 8.5 m long (41,120 particles; the Goring
+  piston moves, so the moving-wall path is timed too), MPS-HS-HL-ECS-GC-DS, float64 with
+  the multigrid and the Jacobi preconditioner, and float32 with the multigrid (cg_tol 1e-6,
+  the tightest float32 reaches);
+* ``dam_break``: the core dam break of ``core_dam_break.py`` at 2.5k-80k particles and one
+  size past the CPU's reach (300k), float64, multigrid.
+
+Each row: ``particles``, ``steps``, ``ms_per_step``, ``particle_steps_per_second``,
+``compile_time_s`` (the first call, 2 steps), CG iterations (mean, max), neighbour
+reallocations, and the device's peak memory (``memory_stats()['peak_bytes_in_use']`` on
+a GPU, a running maximum over the process: the rows run from small to large so that each
+row's value is its own run's peak; on a CPU the peak RSS, likewise).
+
+    python benchmarks/device.py                          # on the device: benchmarks/results/device.json
+    python benchmarks/device.py --quick --out /tmp/d.json  # minutes on a CPU: small sizes, few steps
+
+On a lent machine (device README): the image has jax 0.11.2 with CUDA, equinox, optax,
+h5py and the rest, but not jax-md and its jraph; carry their wheels (pure Python):
+
+    echo /.whl/ >> .git/info/exclude
+    python3 -m pip download --no-deps -d .whl jax-md==0.2.29 jraph==0.0.6.dev0
+
+and run (carry ``.whl``; about 5 min of device time)::
+
+    python3 -m pip install -q --no-index --no-deps --target /tmp/site .whl/*.whl && \\
+    PYTHONPATH=/tmp/site:. PYTHONUNBUFFERED=1 python3 benchmarks/device.py --out $OUT/device.json
+
+then copy ``device.json`` to ``benchmarks/results/`` and record the numbers beside the CPU
+ones (README *Benchmarks*). mpsjax imports only ``jax_md.partition`` and ``jax_md.space``,
+which need jraph and absl-py (the image has absl-py), not the rest of jax-md's requirements.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+FULL_PRESET = "MPS-HS-HL-ECS-GC-DS"
+
+# (section, label, scene, scene options, dtype, preconditioner, steps); small to large within a section
+PLAN = [
+    ("flume", "flume 41k float64 multigrid", "solitary-wave", dict(dx=0.005, length=8.5), "float64", "multigrid", 1000),
+    ("flume", "flume 41k float32 multigrid", "solitary-wave", dict(dx=0.005, length=8.5), "float32", "multigrid", 1000),
+    ("flume", "flume 41k float64 jacobi", "solitary-wave", dict(dx=0.005, length=8.5), "float64", "jacobi", 500),
+    ("dam_break", "dam break 2.5k", "dam-break", dict(dx=0.0073), "float64", "multigrid", 400),
+    ("dam_break", "dam break 10k", "dam-break", dict(dx=0.0029), "float64", "multigrid", 400),
+    ("dam_break", "dam break 40k", "dam-break", dict(dx=0.00122), "float64", "multigrid", 400),
+    ("dam_break", "dam break 80k", "dam-break", dict(dx=0.00086), "float64", "multigrid", 400),
+    ("dam_break", "dam break 300k", "dam-break", dict(dx=0.00043), "float64", "multigrid", 200),
+]
+QUICK = {  # --quick: the same code paths at CPU-friendly sizes
+    "solitary-wave": dict(dx=0.02, length=3.0), "dam-break": dict(dx=0.02),
+}
+
+
+def peak_memory_mb() -> tuple[float, str]:
+    """The process's peak memory so far: the device's where it reports one, else the RSS."""
+    import jax
+
+    stats = jax.devices()[0].memory_stats() or {}
+    if "peak_bytes_in_use" in stats:
+        return stats["peak_bytes_in_use"] / 2**20, "device peak_bytes_in_use"
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, "host peak RSS"
+
+
+def timed_run(scene_name: str, options: dict, dtype: str, preconditioner: str, steps: int) -> dict:
+    """Compile (2 steps, timed apart), then ``steps`` steps in one chunk."""
+    from mpsjax import Config, Schemes, scenes, simulate
+
+    scene = scenes.build(scene_name, **options)
+    dt = scene.defaults["dt"]
+    warm = Config(dt=dt, t_end=2 * dt, output_every=2 * dt, schemes=Schemes.parse(FULL_PRESET), dtype=dtype,
+                  cg_tol=1e-8 if dtype == "float64" else 1e-6, cg_preconditioner=preconditioner)
+    first = simulate(scene, warm, progress=False)
+    run = simulate(scene, warm.replace(t_end=steps * dt, output_every=steps * dt), progress=False)
+    s, n_steps = run.steps, len(run.steps["dt"])
+    memory, memory_kind = peak_memory_mb()
+    return {
+        "scene": scene_name, "options": options, "particles": scene.n, "fluid_particles": scene.n_fluid,
+        "schemes": FULL_PRESET, "dtype": dtype, "preconditioner": preconditioner, "cg_tol": warm.cg_tol,
+        "steps": n_steps, "dt": dt, "compile_time_s": first.stats["compile_time_s"],
+        "run_time_s": run.stats["run_time_s"], "ms_per_step": 1e3 * run.stats["run_time_s"] / n_steps,
+        "particle_steps_per_second": run.stats["particle_steps_per_second"],
+        "cg_iterations_mean": float(s["cg_iterations"].mean()), "cg_iterations_max": int(s["cg_iterations"].max()),
+        "neighbour_reallocations": run.stats["reallocations"], "peak_memory_mb": memory, "memory": memory_kind,
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--sections", default="flume,dam_break", help="comma list of: flume, dam_break")
+    ap.add_argument("--quick", action="store_true", help="small scenes and 20 steps (a CPU check of the script)")
+    ap.add_argument("--out", default=os.path.join(HERE, "results", "device.json"))
+    args = ap.parse_args()
+    sys.path.insert(0, HERE)
+    import jax
+
+    from speed_vs_error import machine_info
+
+    machine, device = machine_info()
+    result = {"benchmark": "device throughput (issue 6)", "machine": machine, "device": device,
+              "date": time.strftime("%Y-%m-%d"), "runs": []}
+    sections = set(args.sections.split(","))
+    plan = [p for p in PLAN if p[0] in sections]
+    if args.quick:  # one row per scene kind and dtype/preconditioner of the flume
+        plan = [(sec, label.split(" ")[0] + " quick " + " ".join(label.split(" ")[-2:]), name, QUICK[name], dtype, pc, 20)
+                for sec, label, name, _, dtype, pc, _ in plan if sec == "flume" or label == "dam break 2.5k"]
+    print(f"{device}, jax {jax.__version__}: {len(plan)} runs", flush=True)
+    for section, label, name, options, dtype, preconditioner, steps in plan:
+        t0 = time.perf_counter()
+        try:
+            row = timed_run(name, options, dtype, preconditioner, steps)
+        except Exception as e:  # keep the rows done so far and say what broke
+            row = {"scene": name, "options": options, "dtype": dtype, "preconditioner": preconditioner,
+                   "error": f"{type(e).__name__}: {e}"[:500]}
+        row.update(section=section, label=label, process_wall_s=time.perf_counter() - t0)
+        result["runs"].append(row)
+        os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+        with open(args.out, "w") as f:
+            json.dump(result, f, indent=1)
+        if "error" in row:
+            print(f"{label}: FAILED {row['error']}", flush=True)
+        else:
+            print(f"{label}: {row['particles']} particles, {row['ms_per_step']:.2f} ms/step, "
+                  f"{row['particle_steps_per_second']:.3g} particle-steps/s, CG {row['cg_iterations_mean']:.1f} "
+                  f"(max {row['cg_iterations_max']}), compile {row['compile_time_s']:.1f} s, "
+                  f"peak {row['peak_memory_mb']:.0f} MB ({row['memory']}), {row['process_wall_s']:.0f} s", flush=True)
+    print("wrote", args.out)
+
+
+if __name__ == "__main__":
+    main()
