@@ -11,7 +11,7 @@ stopped at its time limit keeps the finished rows):
   the multigrid and the Jacobi preconditioner, and float32 with the multigrid (cg_tol 1e-6,
   the tightest float32 reaches);
 * ``dam_break``: the core dam break of ``core_dam_break.py`` at 2.5k-80k particles and one
-  size past the CPU's reach (300k), float64, multigrid.
+  size past the CPU's reach (259k), float64, multigrid.
 
 Each row: ``particles``, ``steps``, ``ms_per_step``, ``particle_steps_per_second``,
 ``compile_time_s`` (the first call, 2 steps), CG iterations (mean, max), neighbour
@@ -50,16 +50,17 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 FULL_PRESET = "MPS-HS-HL-ECS-GC-DS"
 
-# (section, label, scene, scene options, dtype, preconditioner, steps); small to large within a section
+# (section, scene, scene options, dtype, preconditioner, steps); small to large within a section
+FLUME = dict(dx=0.005, length=8.5)  # 41,120 particles
 PLAN = [
-    ("flume", "flume 41k float64 multigrid", "solitary-wave", dict(dx=0.005, length=8.5), "float64", "multigrid", 1000),
-    ("flume", "flume 41k float32 multigrid", "solitary-wave", dict(dx=0.005, length=8.5), "float32", "multigrid", 1000),
-    ("flume", "flume 41k float64 jacobi", "solitary-wave", dict(dx=0.005, length=8.5), "float64", "jacobi", 500),
-    ("dam_break", "dam break 2.5k", "dam-break", dict(dx=0.0073), "float64", "multigrid", 400),
-    ("dam_break", "dam break 10k", "dam-break", dict(dx=0.0029), "float64", "multigrid", 400),
-    ("dam_break", "dam break 40k", "dam-break", dict(dx=0.00122), "float64", "multigrid", 400),
-    ("dam_break", "dam break 80k", "dam-break", dict(dx=0.00086), "float64", "multigrid", 400),
-    ("dam_break", "dam break 300k", "dam-break", dict(dx=0.00043), "float64", "multigrid", 200),
+    ("flume", "solitary-wave", FLUME, "float64", "multigrid", 1000),
+    ("flume", "solitary-wave", FLUME, "float32", "multigrid", 1000),
+    ("flume", "solitary-wave", FLUME, "float64", "jacobi", 500),
+    ("dam_break", "dam-break", dict(dx=0.0073), "float64", "multigrid", 400),  # 2,464 particles
+    ("dam_break", "dam-break", dict(dx=0.0029), "float64", "multigrid", 400),  # 9,198
+    ("dam_break", "dam-break", dict(dx=0.00122), "float64", "multigrid", 400),  # 38,500
+    ("dam_break", "dam-break", dict(dx=0.00086), "float64", "multigrid", 400),  # 71,708
+    ("dam_break", "dam-break", dict(dx=0.00043), "float64", "multigrid", 200),  # 258,652
 ]
 QUICK = {  # --quick: the same code paths at CPU-friendly sizes
     "solitary-wave": dict(dx=0.02, length=3.0), "dam-break": dict(dx=0.02),
@@ -112,25 +113,26 @@ def main() -> None:
 
     machine, device = machine_info()
     result = {"benchmark": "device throughput (issue 6)", "machine": machine, "device": device,
-              "date": time.strftime("%Y-%m-%d"), "runs": []}
+              "date": time.strftime("%Y-%m-%d"), "quick": args.quick, "runs": []}
     sections = set(args.sections.split(","))
     plan = [p for p in PLAN if p[0] in sections]
-    if args.quick:  # one row per scene kind and dtype/preconditioner of the flume
-        plan = [(sec, label.split(" ")[0] + " quick " + " ".join(label.split(" ")[-2:]), name, QUICK[name], dtype, pc, 20)
-                for sec, label, name, _, dtype, pc, _ in plan if sec == "flume" or label == "dam break 2.5k"]
+    if args.quick:  # the flume's three variants and one dam break, small and short
+        plan = [(sec, name, QUICK[name], dtype, pc, 20) for i, (sec, name, _, dtype, pc, _) in enumerate(plan)
+                if sec == "flume" or i == 0 or plan[i - 1][0] != sec]
     print(f"{device}, jax {jax.__version__}: {len(plan)} runs", flush=True)
-    for section, label, name, options, dtype, preconditioner, steps in plan:
+    for section, name, options, dtype, preconditioner, steps in plan:
         t0 = time.perf_counter()
         try:
             row = timed_run(name, options, dtype, preconditioner, steps)
         except Exception as e:  # keep the rows done so far and say what broke
             row = {"scene": name, "options": options, "dtype": dtype, "preconditioner": preconditioner,
                    "error": f"{type(e).__name__}: {e}"[:500]}
-        row.update(section=section, label=label, process_wall_s=time.perf_counter() - t0)
+        row.update(section=section, process_wall_s=time.perf_counter() - t0)
         result["runs"].append(row)
         os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
         with open(args.out, "w") as f:
             json.dump(result, f, indent=1)
+        label = f"{name} {options} {dtype} {preconditioner}"
         if "error" in row:
             print(f"{label}: FAILED {row['error']}", flush=True)
         else:
