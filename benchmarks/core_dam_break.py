@@ -23,13 +23,21 @@ SIZES = {"2.5k": 0.0073, "10k": 0.0029, "40k": 0.00122, "80k": 0.00086}
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
-def one(dx: float, steps: int, schemes: str, dtype: str, preconditioner: str) -> dict:
+def timed_run(scene_name: str, options: dict, steps: int, schemes: str, dtype: str, preconditioner: str) -> dict:
+    """One scene's speed: a 2-step run that compiles (its compile time reported), then
+    ``steps`` steps from the start again in one chunk; CG tolerance 1e-8 (float64) or 1e-6
+    (float32, the tightest it reaches). Also used by ``device.py``.
+
+    Each ``simulate`` compiles its own chunk (timed apart from its run time), so the 2-step
+    run does not save the second one's compile; it is there because a process's first run
+    is slower per step (dam break, 2,464 particles, 150 steps: 21.7 ms against 18.1 / 19.1
+    for the next two runs, 2026-12-19)."""
     import jax
 
     import mpsjax
     from mpsjax import Config, Schemes, scenes, simulate
 
-    scene = scenes.build("dam-break", dx=dx)
+    scene = scenes.build(scene_name, **options)
     dt = scene.defaults["dt"]
     warm = Config(dt=dt, t_end=dt * 2, output_every=dt * 2, schemes=Schemes.parse(schemes), dtype=dtype,
                   cg_tol=1e-8 if dtype == "float64" else 1e-6, cg_preconditioner=preconditioner)
@@ -41,8 +49,8 @@ def one(dx: float, steps: int, schemes: str, dtype: str, preconditioner: str) ->
     s = run.steps
     n_steps = len(s["dt"])
     return {
-        "dx": dx, "particles": scene.n, "fluid_particles": scene.n_fluid, "schemes": schemes, "dtype": dtype,
-        "preconditioner": preconditioner,
+        "scene": scene_name, **options, "particles": scene.n, "fluid_particles": scene.n_fluid,
+        "schemes": schemes, "dtype": dtype, "preconditioner": preconditioner, "cg_tol": cfg.cg_tol,
         "steps": n_steps, "simulated_time_s": float(s["time"][-1]),
         "wall_time_s": wall, "run_time_s": run.stats["run_time_s"],
         "compile_time_s": run0.stats["compile_time_s"],
@@ -50,9 +58,15 @@ def one(dx: float, steps: int, schemes: str, dtype: str, preconditioner: str) ->
         "particle_steps_per_second": scene.n * n_steps / run.stats["run_time_s"],
         "cg_iterations_mean": float(s["cg_iterations"].mean()), "cg_iterations_max": int(s["cg_iterations"].max()),
         "neighbour_rebuilds": int(s["rebuilds"].sum()), "neighbour_capacity": run.stats["capacity"],
+        "neighbour_reallocations": run.stats["reallocations"],
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "jax": jax.__version__, "mpsjax": mpsjax.__version__, "device": str(jax.devices()[0]),
     }
+
+
+def one(dx: float, steps: int, schemes: str, dtype: str, preconditioner: str) -> dict:
+    """The dam break at particle spacing ``dx``: :func:`timed_run`."""
+    return timed_run("dam-break", {"dx": dx}, steps, schemes, dtype, preconditioner)
 
 
 def main() -> None:

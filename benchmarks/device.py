@@ -10,14 +10,14 @@ stopped at its time limit keeps the finished rows):
   piston moves, so the moving-wall path is timed too), MPS-HS-HL-ECS-GC-DS, float64 with
   the multigrid and the Jacobi preconditioner, and float32 with the multigrid (cg_tol 1e-6,
   the tightest float32 reaches);
-* ``dam_break``: the core dam break of ``core_dam_break.py`` at 2.5k-80k particles and one
+* ``dam_break``: the core dam break of ``core_dam_break.py`` at 2.5k-72k particles and one
   size past the CPU's reach (259k), float64, multigrid.
 
-Each row: ``particles``, ``steps``, ``ms_per_step``, ``particle_steps_per_second``,
-``compile_time_s`` (the first call, 2 steps), CG iterations (mean, max), neighbour
-reallocations, and the device's peak memory (``memory_stats()['peak_bytes_in_use']`` on
-a GPU, a running maximum over the process: the rows run from small to large so that each
-row's value is its own run's peak; on a CPU the peak RSS, likewise).
+Each row is ``core_dam_break.timed_run``'s (``particles``, ``steps``, ``ms_per_step``,
+``particle_steps_per_second``, ``compile_time_s`` of the first call, CG iterations, neighbour
+rebuilds and reallocations, peak RSS) plus the device's peak memory
+(``memory_stats()['peak_bytes_in_use']``, GPUs only). Both peaks are running maxima over the
+process: the rows run from small to large so that each is its own run's peak.
 
     python benchmarks/device.py                          # on the device: benchmarks/results/device.json
     python benchmarks/device.py --quick --out /tmp/d.json  # minutes on a CPU: small sizes, few steps
@@ -43,7 +43,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import resource
 import sys
 import time
 
@@ -67,37 +66,12 @@ QUICK = {  # --quick: the same code paths at CPU-friendly sizes
 }
 
 
-def peak_memory_mb() -> tuple[float, str]:
-    """The process's peak memory so far: the device's where it reports one, else the RSS."""
+def peak_device_memory_mb() -> float | None:
+    """The device's peak memory so far (``memory_stats()``; GPUs report it, CPUs do not)."""
     import jax
 
     stats = jax.devices()[0].memory_stats() or {}
-    if "peak_bytes_in_use" in stats:
-        return stats["peak_bytes_in_use"] / 2**20, "device peak_bytes_in_use"
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, "host peak RSS"
-
-
-def timed_run(scene_name: str, options: dict, dtype: str, preconditioner: str, steps: int) -> dict:
-    """Compile (2 steps, timed apart), then ``steps`` steps in one chunk."""
-    from mpsjax import Config, Schemes, scenes, simulate
-
-    scene = scenes.build(scene_name, **options)
-    dt = scene.defaults["dt"]
-    warm = Config(dt=dt, t_end=2 * dt, output_every=2 * dt, schemes=Schemes.parse(FULL_PRESET), dtype=dtype,
-                  cg_tol=1e-8 if dtype == "float64" else 1e-6, cg_preconditioner=preconditioner)
-    first = simulate(scene, warm, progress=False)
-    run = simulate(scene, warm.replace(t_end=steps * dt, output_every=steps * dt), progress=False)
-    s, n_steps = run.steps, len(run.steps["dt"])
-    memory, memory_kind = peak_memory_mb()
-    return {
-        "scene": scene_name, "options": options, "particles": scene.n, "fluid_particles": scene.n_fluid,
-        "schemes": FULL_PRESET, "dtype": dtype, "preconditioner": preconditioner, "cg_tol": warm.cg_tol,
-        "steps": n_steps, "dt": dt, "compile_time_s": first.stats["compile_time_s"],
-        "run_time_s": run.stats["run_time_s"], "ms_per_step": 1e3 * run.stats["run_time_s"] / n_steps,
-        "particle_steps_per_second": run.stats["particle_steps_per_second"],
-        "cg_iterations_mean": float(s["cg_iterations"].mean()), "cg_iterations_max": int(s["cg_iterations"].max()),
-        "neighbour_reallocations": run.stats["reallocations"], "peak_memory_mb": memory, "memory": memory_kind,
-    }
+    return stats["peak_bytes_in_use"] / 2**20 if "peak_bytes_in_use" in stats else None
 
 
 def main() -> None:
@@ -109,6 +83,7 @@ def main() -> None:
     sys.path.insert(0, HERE)
     import jax
 
+    from core_dam_break import timed_run
     from speed_vs_error import machine_info
 
     machine, device = machine_info()
@@ -116,14 +91,15 @@ def main() -> None:
               "date": time.strftime("%Y-%m-%d"), "quick": args.quick, "runs": []}
     sections = set(args.sections.split(","))
     plan = [p for p in PLAN if p[0] in sections]
-    if args.quick:  # the flume's three variants and one dam break, small and short
-        plan = [(sec, name, QUICK[name], dtype, pc, 20) for i, (sec, name, _, dtype, pc, _) in enumerate(plan)
-                if sec == "flume" or i == 0 or plan[i - 1][0] != sec]
+    if args.quick:  # the flume's three variants and the first dam break, small and short
+        plan = [p for p in plan if p[0] == "flume"] + [p for p in plan if p[0] == "dam_break"][:1]
+        plan = [(sec, name, QUICK[name], dtype, pc, 20) for sec, name, _, dtype, pc, _ in plan]
     print(f"{device}, jax {jax.__version__}: {len(plan)} runs", flush=True)
     for section, name, options, dtype, preconditioner, steps in plan:
         t0 = time.perf_counter()
         try:
-            row = timed_run(name, options, dtype, preconditioner, steps)
+            row = timed_run(name, options, steps, FULL_PRESET, dtype, preconditioner)
+            row["peak_device_memory_mb"] = peak_device_memory_mb()
         except Exception as e:  # keep the rows done so far and say what broke
             row = {"scene": name, "options": options, "dtype": dtype, "preconditioner": preconditioner,
                    "error": f"{type(e).__name__}: {e}"[:500]}
@@ -139,7 +115,8 @@ def main() -> None:
             print(f"{label}: {row['particles']} particles, {row['ms_per_step']:.2f} ms/step, "
                   f"{row['particle_steps_per_second']:.3g} particle-steps/s, CG {row['cg_iterations_mean']:.1f} "
                   f"(max {row['cg_iterations_max']}), compile {row['compile_time_s']:.1f} s, "
-                  f"peak {row['peak_memory_mb']:.0f} MB ({row['memory']}), {row['process_wall_s']:.0f} s", flush=True)
+                  f"peak RSS {row['peak_rss_mb']:.0f} MB, device {row['peak_device_memory_mb'] or 'n/a'} MB, "
+                  f"{row['process_wall_s']:.0f} s", flush=True)
     print("wrote", args.out)
 
 
