@@ -32,7 +32,7 @@ STEPS = 400
 @pytest.fixture(scope="module")
 def codes(tmp_path_factory):
     if shutil.which("g++") is None:
-        pytest.skip("no g++ here, so the C++ reference cannot be built (the CI machine has g++ 12)")
+        pytest.skip("g++ not found: the C++ reference code cannot be built here (g++ is a system tool, not a Python dependency; the CI machine has g++ 12, so this test runs in CI)")
     folder = tmp_path_factory.mktemp("cpp")
     exe = cpp_reference.compile_reference(str(folder))
     scene = scenes.build("dam-break", dx=0.0146)
