@@ -105,10 +105,10 @@ def run_from_args(args) -> int:
     from .simulate import SimulationError, simulate
 
     options = {k[len("scene_"):]: v for k, v in vars(args).items() if k.startswith("scene_")}
-    if args.resume:
-        frame = io.last_frame(args.resume)
-        options = frame["scene_options"]
     try:
+        if args.resume:
+            frame = io.last_frame(args.resume, args.scene)
+            options = frame["scene_options"]
         scene = scenes.build(args.scene, **options)
         config, params = build_config(args, scene)
         if args.resume:
@@ -120,12 +120,12 @@ def run_from_args(args) -> int:
     except (ConfigError, ValueError) as exc:
         print(f"mpsjax run: error: {exc}", file=sys.stderr)
         return 2
-    out = args.resume or args.out or f"{args.scene}.h5"
+    out = args.out or args.resume or f"{args.scene}.h5"
     print(f"mpsjax run {args.scene}: {scene.n} particles ({scene.n_fluid} fluid), dx = {scene.l0} m, "
           f"schemes {config.schemes.label}, t_end = {config.t_end} s -> {out}")
     try:
-        run = simulate(scene, config, params, out=None if args.resume else out, resume=args.resume,
-                                progress=False if args.no_progress else None)
+        run = simulate(scene, config, params, out=out, resume=args.resume,
+                       progress=False if args.no_progress else None)
     except ConfigError as exc:
         print(f"mpsjax run: error: {exc}", file=sys.stderr)
         return 2
@@ -236,7 +236,13 @@ def main(argv: list[str] | None = None) -> int:
               "  plot FILE.h5 --out FIG.png\n"
               "  xdmf FILE.h5 [-o FILE.xdmf]   ParaView sidecar (mpsjax run writes one)")
         return 0 if argv and argv[0] in ("-h", "--help") else 2
-    return COMMANDS[argv[0]](argv[1:])
+    from .io import RunFileError
+
+    try:
+        return COMMANDS[argv[0]](argv[1:])
+    except RunFileError as exc:  # a file given on the command line is not a usable run file
+        print(f"mpsjax {argv[0]}: error: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

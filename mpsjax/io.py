@@ -24,6 +24,7 @@ Every chunk is appended and flushed, so a crash loses at most the chunk in fligh
 from __future__ import annotations
 
 import json
+import os
 from typing import Any
 
 import h5py
@@ -36,6 +37,43 @@ STEP_GROUPS = {
     "energy": ("kinetic", "potential"),
     "solver": ("dt", "cg_iterations", "cg_residual", "rebuilds", "courant", "surface_particles"),
 }
+
+
+class RunFileError(ValueError):
+    """A file given as a run file is missing, not HDF5, or not a run mpsjax wrote; the
+    message names the file and what is wrong, in one line."""
+
+
+REQUIRED = ("frames/time", "frames/position", "frames/kind", "energy/time", "solver/time")
+REQUIRED_ATTRS = ("scene", "config", "params", "scene_options")
+
+
+def check_run_file(path: str, scene: str | None = None) -> None:
+    """Raise :class:`RunFileError` unless ``path`` is a run file (of ``scene``, if given).
+
+    Checks, in order: the file exists; it is HDF5; it holds the groups and attributes a
+    run writes (:data:`REQUIRED`, :data:`REQUIRED_ATTRS`); it has at least one frame; and
+    with ``scene``, that it is a run of that scene (for ``--resume``).
+    """
+    if not os.path.exists(path):
+        raise RunFileError(f"{path}: no such file")
+    if os.path.isdir(path):
+        raise RunFileError(f"{path}: is a directory, not a run file")
+    if not h5py.is_hdf5(path):
+        raise RunFileError(f"{path}: not an HDF5 file (an mpsjax run file is HDF5, written by `mpsjax run`)")
+    try:
+        f = h5py.File(path, "r")
+    except OSError as exc:  # locked by a running writer, truncated, no permission
+        raise RunFileError(f"{path}: cannot be opened as HDF5 ({exc})") from None
+    with f:
+        missing = [name for name in REQUIRED if name not in f] + [
+            f"attribute {name}" for name in REQUIRED_ATTRS if name not in f.attrs]
+        if missing:
+            raise RunFileError(f"{path}: HDF5 but not an mpsjax run file (missing {', '.join(missing)})")
+        if f["frames/time"].shape[0] == 0:
+            raise RunFileError(f"{path}: a run file with no frame yet")
+        if scene is not None and str(f.attrs["scene"]) != scene:
+            raise RunFileError(f"{path}: a run of scene '{f.attrs['scene']}', not '{scene}'")
 
 
 def _append(ds: h5py.Dataset, values: np.ndarray) -> None:
@@ -154,7 +192,12 @@ class RunWriter:
 
 
 def read(path: str) -> dict[str, Any]:
-    """Load a run file into plain numpy arrays and parsed attributes."""
+    """Load a run file into plain numpy arrays and parsed attributes.
+
+    Raises:
+        RunFileError: ``path`` is not a run file (:func:`check_run_file`).
+    """
+    check_run_file(path)
     out: dict[str, Any] = {}
     with h5py.File(path, "r") as f:
         attrs = dict(f.attrs)
@@ -199,11 +242,11 @@ def until(data: dict[str, Any], t_end: float) -> dict[str, Any]:
     return out
 
 
-def last_frame(path: str) -> dict[str, Any]:
-    """The last frame of a run file (for ``--resume``)."""
+def last_frame(path: str, scene: str | None = None) -> dict[str, Any]:
+    """The last frame of a run file (for ``--resume``); with ``scene``, the file must be a
+    run of it (:class:`RunFileError` otherwise)."""
+    check_run_file(path, scene)
     with h5py.File(path, "r") as f:
-        if f["frames/time"].shape[0] == 0:
-            raise ValueError(f"{path} has no frame to resume from")
         return {
             "time": float(f["frames/time"][-1]),
             "step": int(f["frames/step"][-1]),

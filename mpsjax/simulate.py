@@ -18,6 +18,8 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import os
+import shutil
 import sys
 import time as _time
 from typing import Any
@@ -156,7 +158,8 @@ def simulate(
         params: differentiable coefficients (defaults of :class:`Params`).
         out: HDF5 path, or ``None`` for an in-memory run.
         resume: an HDF5 file of an earlier run of the same scene: continue from its last
-            frame, appending to it (``out`` is then ignored).
+            frame, appending to it; with an ``out`` that differs, ``resume`` is copied to
+            ``out`` first and left untouched (``out`` must not exist yet).
         progress: show a progress bar (default: when stderr is a terminal).
         capacity: neighbour slots per particle to start with (default: jax-md's count
             times ``capacity_multiplier``).
@@ -173,9 +176,15 @@ def simulate(
     state = model.initial_state(scene)
     budget_names = model.budget_names if config.budget else ()
     writer = None
+    if resume is not None and out is not None and os.path.abspath(out) != os.path.abspath(resume):
+        io.check_run_file(resume, scene.name)
+        if os.path.exists(out):
+            raise ConfigError("out", f"{out} exists; to continue {resume} into another file, name a new one")
+        shutil.copyfile(resume, out)
+        resume = out
     path = resume or out
     if resume is not None:
-        frame = io.last_frame(resume)
+        frame = io.last_frame(resume, scene.name)
         dt = model.dtype
         state = dataclasses.replace(
             state, position=jnp.asarray(frame["position"], dt), velocity=jnp.asarray(frame["velocity"], dt),

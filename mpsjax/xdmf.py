@@ -95,9 +95,13 @@ def write_xdmf(h5_path: str, xdmf_path: str | None = None) -> str:
             are in the same folder tree, so the pair can be moved together.
 
     Raises:
+        mpsjax.io.RunFileError: ``h5_path`` is not a run file.
         KeyError: a ``frames/*`` dataset is missing.
         ValueError: the datasets' shapes disagree.
     """
+    from .io import check_run_file
+
+    check_run_file(h5_path)
     if xdmf_path is None:
         xdmf_path = os.path.splitext(h5_path)[0] + ".xdmf"
     rel = os.path.relpath(os.path.abspath(h5_path), os.path.dirname(os.path.abspath(xdmf_path)))

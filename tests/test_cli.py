@@ -66,3 +66,60 @@ def test_preset_switches_are_kept_unless_given(tmp_path):
         schemes = json.loads(f.attrs["config"])["schemes"]
     assert (schemes["ppe"], schemes["gradient"], schemes["clamp_negative"]) == ("projection", "variational", False)
     assert schemes["ds_form"] == "velocity"
+
+
+def _one_line_error(r, *words):
+    """A bad input answers with exit code 2 and one line on stderr naming what is wrong."""
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, r.stderr
+    for word in words:
+        assert word in lines[0], lines[0]
+
+
+@pytest.fixture
+def not_a_run(tmp_path):
+    text = tmp_path / "notes.txt"
+    text.write_text("not a run\n")
+    import h5py
+
+    other = tmp_path / "other.h5"  # HDF5, but no run in it
+    with h5py.File(other, "w") as f:
+        f["x"] = [1.0]
+    return str(text), str(other)
+
+
+def test_report_of_a_missing_file_is_one_line(tmp_path):
+    _one_line_error(mpsjax("report", str(tmp_path / "missing.h5")), "missing.h5", "no such file")
+
+
+def test_plot_and_xdmf_of_a_text_file_are_one_line(not_a_run, tmp_path):
+    text, _ = not_a_run
+    _one_line_error(mpsjax("plot", text, "--out", str(tmp_path / "x.png")), "notes.txt", "not an HDF5 file")
+    _one_line_error(mpsjax("xdmf", text), "notes.txt", "not an HDF5 file")
+
+
+def test_hdf5_without_a_run_is_one_line(not_a_run):
+    _, other = not_a_run
+    _one_line_error(mpsjax("report", other), "other.h5", "not an mpsjax run file", "frames/time")
+
+
+def test_resume_from_a_text_file_is_one_line(not_a_run):
+    text, _ = not_a_run
+    _one_line_error(mpsjax("run", "dam-break", "--resume", text, "--no-progress"), "notes.txt")
+
+
+def test_resume_a_run_of_another_scene_is_one_line(tmp_path):
+    out = str(tmp_path / "h.h5")
+    assert mpsjax("run", *ARGS, "--out", out).returncode == 0
+    _one_line_error(mpsjax("run", "dam-break", "--resume", out, "--no-progress"),
+                    "scene 'hydrostatic', not 'dam-break'")
+
+
+@pytest.mark.parametrize("args, words", [
+    (("standing-wave", "--dx", "0.5"), ("invalid dx", "needs >= 10")),  # 1 row over the depth
+    (("standing-wave", "--amplitude", "0.01", "--dx", "0.02"), ("invalid amplitude", "below the particle spacing")),
+    (("solitary-wave", "--dx", "0.05"), ("invalid dx", "needs >= 5")),  # 2 rows over h
+])
+def test_impossible_resolution_is_one_line(args, words, tmp_path):
+    _one_line_error(mpsjax("run", *args, "--out", str(tmp_path / "x.h5")), *words)

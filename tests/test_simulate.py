@@ -5,7 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from mpsjax import Config, Schemes, SimulationError, scenes, simulate
+from mpsjax import Config, ConfigError, Schemes, SimulationError, scenes, simulate
+from mpsjax.io import RunFileError
 
 CFG = dict(dt=2e-3, t_end=0.2, output_every=0.05, schemes=Schemes.parse("MPS-HS-HL-ECS-GC-DS"))
 
@@ -37,6 +38,33 @@ def test_resume_gives_the_same_final_state(ample, tmp_h5):
         assert f["frames/time"][-1] == pytest.approx(0.2)
         assert np.all(np.diff(f["energy/time"][:]) > 0)  # no duplicated step records
         assert f.attrs["status"] == "completed"
+
+
+def test_resume_into_another_file_leaves_the_first_untouched(ample, tmp_path):
+    first, second = str(tmp_path / "a.h5"), str(tmp_path / "b.h5")
+    simulate(small(), Config(**{**CFG, "t_end": 0.1}), out=first, progress=False)
+    with open(first, "rb") as f:
+        before = f.read()
+    resumed = simulate(small(), Config(**CFG), resume=first, out=second, progress=False)
+    with open(first, "rb") as f:
+        assert f.read() == before  # A is not appended to
+    np.testing.assert_allclose(resumed.state.position, ample.state.position, rtol=0, atol=1e-10)
+    with h5py.File(second) as f:  # B holds the whole run, 0 to 0.2 s
+        assert f["frames/time"][0] == 0 and f["frames/time"][-1] == pytest.approx(0.2)
+
+
+def test_resume_refuses_an_existing_other_file(tmp_path):
+    first, second = str(tmp_path / "a.h5"), str(tmp_path / "b.h5")
+    simulate(small(), Config(**{**CFG, "t_end": 0.02}), out=first, progress=False)
+    open(second, "w").close()
+    with pytest.raises(ConfigError, match="b.h5 exists"):
+        simulate(small(), Config(**CFG), resume=first, out=second, progress=False)
+
+
+def test_resume_refuses_a_run_of_another_scene(tmp_h5):
+    simulate(small(), Config(**{**CFG, "t_end": 0.02}), out=tmp_h5, progress=False)
+    with pytest.raises(RunFileError, match="scene 'hydrostatic', not 'dam-break'"):
+        simulate(scenes.build("dam-break", dx=0.04), Config(**CFG), resume=tmp_h5, progress=False)
 
 
 def test_too_large_fixed_dt_stops_with_cfl_error(tmp_h5):

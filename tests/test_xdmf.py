@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from mpsjax import Config, scenes, simulate
+from mpsjax.io import RunFileError
 from mpsjax.xdmf import write_xdmf
 
 
@@ -98,7 +99,7 @@ def test_not_a_run_file_is_rejected(tmp_path):
     bad = str(tmp_path / "bad.h5")
     with h5py.File(bad, "w") as f:
         f["frames/time"] = np.zeros(1)
-    with pytest.raises(KeyError, match="frames/position"):
+    with pytest.raises(RunFileError, match="not an mpsjax run file.*frames/position"):
         write_xdmf(bad)
 
 

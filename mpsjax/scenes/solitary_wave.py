@@ -13,6 +13,12 @@ from ..scene import Scene, lattice, tank
 from ..theory.solitary import GoringPaddle
 
 
+MIN_ROWS = 5
+"""Particle rows the still depth must hold. A solitary wave is a shallow-water wave (its
+horizontal velocity is nearly uniform over the depth, Boussinesq), so fewer rows than
+the standing wave's suffice; 5 (dx 0.02 m at h = 0.1 m) is the coarsest the tests run."""
+
+
 def solitary_wave(height_ratio: float = 0.3, depth: float = 0.1, length: float = 12.0, dx: float = 0.005,
                   gauge_spacing: float = 1.0, g: float = 9.81, rho: float = 1000.0) -> Scene:
     """Still water of ``depth`` h in a flume of ``length``; the left wall is a piston
@@ -29,6 +35,8 @@ def solitary_wave(height_ratio: float = 0.3, depth: float = 0.1, length: float =
       at 9 m ``2 (12 - 9)/c = 5.3 s`` later (c = 1.13 m/s), while the wave (``|eta| > 1 %``
       of H within ``3/kappa = 0.63 m`` of the crest) passes a gauge in about 1.1 s.
     * ``t_end`` (default): the crest passes the last gauge plus ``3/kappa`` behind it.
+    * Resolution: ``depth >= MIN_ROWS dx`` and ``H >= dx``; else ``ValueError`` naming
+      the field.
     """
     if dx <= 0:
         raise ValueError(f"invalid dx: must be > 0, got {dx}")
@@ -38,6 +46,12 @@ def solitary_wave(height_ratio: float = 0.3, depth: float = 0.1, length: float =
         raise ValueError(f"invalid length: needs room for a gauge at {gauge_spacing} m, 0.5 m from the far wall, "
                          f"got {length}")
     H = height_ratio * depth
+    if depth < MIN_ROWS * dx * (1 - 1e-9):
+        raise ValueError(f"invalid dx: the depth {depth} m holds {depth / dx:.3g} particle rows at dx = {dx} m, "
+                         f"needs >= {MIN_ROWS} (dx <= {depth / MIN_ROWS:g} m)")
+    if H < dx * (1 - 1e-9):
+        raise ValueError(f"invalid dx: the wave height H = height_ratio * depth = {H:g} m is below the particle "
+                         f"spacing {dx} m; the crest must rise at least one row above still water")
     paddle = GoringPaddle(height=H, depth=depth, g=g)
     fluid = lattice(0.0, length, 0.0, depth, dx)
     top = depth + 2 * H + 4 * dx

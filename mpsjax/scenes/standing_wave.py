@@ -11,6 +11,12 @@ from ..scene import Scene, tank
 from ..theory.standing_wave import StandingWave
 
 
+MIN_ROWS = 10
+"""Particle rows the depth must hold. The wall's and the free surface's kernel supports
+(re_lap = 3.1 l0 each) must leave interior rows with a full particle number density;
+10 rows (dx 0.05 m at d = 0.5 m) is also the coarsest resolution the tests run."""
+
+
 def flat_potential_energy(n_fluid: int, width: float, dx: float, rho: float, g: float) -> float:
     """E_p (J/m) of the same ``n_fluid`` particles stacked flat on the square lattice.
 
@@ -28,6 +34,9 @@ def standing_wave(length: float = 1.0, depth: float = 0.5, amplitude: float = 0.
     """Fluid at rest with surface ``d + a cos(k x)``, ``k = m pi / L``, in a tank of length L.
 
     Each lattice column ``x_i`` holds ``round(h(x_i)/dx)`` particles (volume-conserving).
+    The resolution must represent the wave: ``depth >= MIN_ROWS dx`` and
+    ``amplitude >= dx`` (the initial surface is quantised to rows); else ``ValueError``
+    naming the field.
     Gauges at the centre and at the left wall (both antinodes for m = 2) record the
     elevation above the still level ``V / L`` (V the particle volume ``N dx^2``).
     Theory: :class:`mpsjax.theory.StandingWave` (second-order initial-value solution).
@@ -36,6 +45,12 @@ def standing_wave(length: float = 1.0, depth: float = 0.5, amplitude: float = 0.
         raise ValueError(f"invalid dx: must be > 0, got {dx}")
     if amplitude >= depth:
         raise ValueError(f"invalid amplitude: must be below the depth {depth}, got {amplitude}")
+    if depth < MIN_ROWS * dx * (1 - 1e-9):
+        raise ValueError(f"invalid dx: the depth {depth} m holds {depth / dx:.3g} particle rows at dx = {dx} m, "
+                         f"needs >= {MIN_ROWS} (dx <= {depth / MIN_ROWS:g} m)")
+    if amplitude < dx * (1 - 1e-9):
+        raise ValueError(f"invalid amplitude: {amplitude} m is below the particle spacing dx = {dx} m; the initial "
+                         f"surface is quantised to whole rows, so the amplitude needs >= dx (or a smaller dx)")
     wave = StandingWave(length=length, depth=depth, amplitude=amplitude, mode=mode, g=g)
     cols = int(round(length / dx))
     x = (np.arange(cols) + 0.5) * dx
