@@ -15,6 +15,10 @@ import platform
 
 import numpy as np
 
+import jax
+
+jax.config.update("jax_enable_x64", True)  # the float64 default needs it; mpsjax leaves it to the program
+
 from mpsjax import Config, Schemes, SimulationError, scenes, simulate
 
 HERE = os.path.dirname(os.path.abspath(__file__))

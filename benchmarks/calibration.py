@@ -22,6 +22,9 @@ import subprocess
 import sys
 import time
 
+import jax
+jax.config.update("jax_enable_x64", True)  # the float64 default needs it; mpsjax leaves it to the program
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 SCHEMES = "MPS-HS-HL-ECS-GC-DS"
 KEYS = ("status", "rms_error_3T", "energy_retention", "energy_retention_profile", "amplitude_ratio",

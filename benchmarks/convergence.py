@@ -38,6 +38,9 @@ import numpy as np
 
 from speed_vs_error import cpu_counters, machine_info, steal_fraction
 
+import jax
+jax.config.update("jax_enable_x64", True)  # the float64 default needs it; mpsjax leaves it to the program
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 OUT = os.path.join(HERE, "results", "convergence.json")
 PRESETS = ["EC", "MPS-HS-HL-ECS-GC-DS", "MPS-HS-HL-ECS-GC-DS@velocity", "MPS-HS-HL-ECS-GC"]

@@ -19,6 +19,9 @@ import subprocess
 import sys
 import time
 
+import jax
+jax.config.update("jax_enable_x64", True)  # the float64 default needs it; mpsjax leaves it to the program
+
 SIZES = {"2.5k": 0.0073, "10k": 0.0029, "40k": 0.00122, "80k": 0.00086}
 HERE = os.path.dirname(os.path.abspath(__file__))
 

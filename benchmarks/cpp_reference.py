@@ -32,6 +32,9 @@ import time
 
 import numpy as np
 
+import jax
+jax.config.update("jax_enable_x64", True)  # the float64 default needs it; mpsjax leaves it to the program
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 SOURCE = os.path.join(HERE, "cpp", "mps_reference.cpp")
 sys.path.insert(0, HERE)

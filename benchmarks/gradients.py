@@ -28,9 +28,12 @@ import time
 
 import jax
 
+
+jax.config.update("jax_enable_x64", True)  # the float64 default needs it; mpsjax leaves it to the program
+
 import mpsjax
 from mpsjax import Config, Params, Rollout, Schemes, scenes
-from mpsjax.calibrate import standing_wave_error
+from mpsjax.calibration import standing_wave_error
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 

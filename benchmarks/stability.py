@@ -49,6 +49,10 @@ import time
 import h5py
 import numpy as np
 
+import jax
+
+jax.config.update("jax_enable_x64", True)  # the float64 default needs it; mpsjax leaves it to the program
+
 from mpsjax import PRESETS, Config, ConfigError, Schemes, SimulationError, diagnostics, scenes, simulate
 
 HERE = os.path.dirname(os.path.abspath(__file__))

@@ -1,23 +1,26 @@
 """mpsjax: a differentiable MPS (Moving Particle Semi-implicit) free-surface solver in JAX.
 
-Importing mpsjax enables 64-bit types in JAX (``jax_enable_x64``): the particle arrays
-still follow ``Config.dtype`` (float64 by default), and the simulation clock is always
-float64.
+Importing mpsjax leaves JAX's configuration alone. The particle arrays follow
+``Config.dtype``: the default, float64, needs JAX's 64-bit mode, which is process-wide
+and therefore the program's own choice::
+
+    import jax
+    jax.config.update("jax_enable_x64", True)   # before any array is made
+
+(the ``mpsjax`` command does this itself). Without it, ``Config(dtype="float32")`` runs
+(clock in float32 too) and a float64 config raises :class:`ConfigError` naming the fix.
+docs/numerics.md ("Precision") says where float32 is measured to be enough.
 """
 
 __version__ = "0.1.0"
 
-import jax as _jax
-
-_jax.config.update("jax_enable_x64", True)
-
-from . import kernels, operators, scenes, theory  # noqa: E402
-from .config import PRESETS, Config, ConfigError, Params, Schemes  # noqa: E402
-from .scene import Gauge, PressureProbe, Scene, lattice, tank  # noqa: E402
-from .simulate import Run, SimulationError, simulate  # noqa: E402
-from .step import Model, State, StepInfo  # noqa: E402
-from .rollout import Rollout, Trajectory, ensemble, rollout, stack_params  # noqa: E402
-from .calibrate import Calibration, calibrate  # noqa: E402
+from . import kernels, operators, scenes, theory
+from .config import PRESETS, Config, ConfigError, Params, Schemes
+from .scene import Gauge, PressureProbe, Scene, lattice, tank
+from .simulation import Run, SimulationError, simulate
+from .step import Model, State, StepInfo
+from .rollouts import Rollout, Trajectory, ensemble, rollout, stack_params
+from .calibration import Calibration, calibrate
 
 __all__ = [
     "Calibration", "Config", "ConfigError", "Gauge", "Model", "PRESETS", "Params", "PressureProbe",

@@ -102,7 +102,7 @@ def cmd_run(argv: list[str]) -> int:
 def run_from_args(args) -> int:
     from . import io, report, scenes, xdmf
     from .config import ConfigError
-    from .simulate import SimulationError, simulate
+    from .simulation import SimulationError, simulate
 
     options = {k[len("scene_"):]: v for k, v in vars(args).items() if k.startswith("scene_")}
     try:
@@ -145,9 +145,9 @@ def run_from_args(args) -> int:
 
 def cmd_calibrate(argv: list[str]) -> int:
     from . import scenes
-    from .calibrate import calibrate
+    from .calibration import calibrate
     from .config import PARAM_NAMES, ConfigError
-    from .simulate import SimulationError
+    from .simulation import SimulationError
 
     parser = argparse.ArgumentParser(
         prog="mpsjax calibrate",
@@ -236,8 +236,13 @@ def main(argv: list[str] | None = None) -> int:
               "  plot FILE.h5 --out FIG.png\n"
               "  xdmf FILE.h5 [-o FILE.xdmf]   ParaView sidecar (mpsjax run writes one)")
         return 0 if argv and argv[0] in ("-h", "--help") else 2
+    import jax
+
     from .io import RunFileError
 
+    # The command owns its process, so it takes JAX's 64-bit mode (the float64 default
+    # and the float64 clock need it); the library itself never sets it (mpsjax/__init__).
+    jax.config.update("jax_enable_x64", True)
     try:
         return COMMANDS[argv[0]](argv[1:])
     except RunFileError as exc:  # a file given on the command line is not a usable run file

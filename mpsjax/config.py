@@ -27,6 +27,11 @@ import jax.numpy as jnp
 from .kernels import KERNELS
 
 
+X64_OFF = ("float64 needs JAX's 64-bit mode, which is off: call jax.config.update('jax_enable_x64', True) "
+           "at the start of the program (mpsjax does not switch this process-wide flag for you), "
+           "or use Config(dtype='float32')")
+
+
 class ConfigError(ValueError):
     """A configuration value that cannot work; ``field`` names it."""
 

@@ -37,7 +37,7 @@ from jaxtyping import Array, Bool, Float, Int
 
 from . import diagnostics, kernels, multigrid, neighbours, operators, pressure
 from .schemes import projection, stabilisation
-from .config import Config, Params
+from .config import X64_OFF, Config, ConfigError, Params
 from .operators import DIM, DUMMY, FLUID
 from .scene import Scene
 
@@ -97,6 +97,8 @@ class Model:
     @classmethod
     def build(cls, scene: Scene, config: Config) -> "Model":
         config = config.for_particles(scene.n)
+        if config.dtype == "float64" and not jax.config.jax_enable_x64:
+            raise ConfigError("dtype", X64_OFF)
         s = config.schemes
         l0 = scene.l0
         re_pnd, re_grad, re_lap = config.re_pnd * l0, config.re_grad * l0, config.re_lap * l0

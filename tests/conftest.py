@@ -4,7 +4,8 @@ import tempfile
 import jax
 import pytest
 
-import mpsjax  # noqa: F401  (enables x64)
+# mpsjax leaves JAX's 64-bit mode to its user; the tests run the float64 default.
+jax.config.update("jax_enable_x64", True)
 
 # Reuse XLA executables between the tests of one session: many tests compile the same
 # step (same scene, same settings) more than once. Set before anything is compiled; a fresh

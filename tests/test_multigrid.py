@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from mpsjax import Config, Params, Rollout, Schemes, multigrid, pressure, scenes
-from mpsjax.calibrate import standing_wave_error
+from mpsjax.calibration import standing_wave_error
 from mpsjax.step import Model
 
 from test_operators import L0, ppe_problem
@@ -131,6 +131,6 @@ def test_gradient_is_the_same_with_either_preconditioner():
         grads[pre] = jax.jit(jax.grad(lambda p: error(roll(p))))(Params())
     for name in ("ds_strength", "ecs_scale", "viscosity"):
         # two CG paths to the same 1e-8 relative residual: the gradients agree far below
-        # the 1e-4 of the finite-difference check (tests/test_rollout.py)
+        # the 1e-4 of the finite-difference check (tests/test_rollouts.py)
         assert float(getattr(grads["multigrid"], name)) == pytest.approx(float(getattr(grads["jacobi"], name)),
                                                                         rel=1e-6), name

@@ -6,7 +6,7 @@ dominates. Measured on the 2-core CI machine, run alone: quickstart 34 s, scheme
 45 s on the AMD EPYC (2026-12-17). Quickstart and schemes run in CI (the schemes notebook
 is also CI's check that the 7 presets run: ``tests/test_schemes.py`` runs them on a tank at
 rest under ``-m slow``); the calibration notebook would take CI on the Xeon to about 20 min
-(its gradient is checked in CI by ``tests/test_rollout.py``), so it runs under ``-m slow``.
+(its gradient is checked in CI by ``tests/test_rollouts.py``), so it runs under ``-m slow``.
 """
 
 import glob

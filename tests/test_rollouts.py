@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from mpsjax import Config, Params, Rollout, Schemes, SimulationError, ensemble, scenes, simulate, stack_params
-from mpsjax.calibrate import standing_wave_error
+from mpsjax.calibration import standing_wave_error
 
 DT = 1.25e-3
 N_STEPS = 80  # 0.1 s: DS pairs (closer than 0.9 l0) appear after ~40 steps here

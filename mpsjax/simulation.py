@@ -94,6 +94,15 @@ def validate(scene: Scene, config: Config) -> None:
         raise ConfigError("output_every", f"{config.output_every} s is shorter than dt = {config.dt} s")
 
 
+def clock_tolerance(dtype) -> float:
+    """The fraction of a step below which the clock counts as having reached an output
+    time. float64: 1e-9. float32 (the clock of a run with JAX's 64-bit mode off): 1e-3,
+    since ``t += dt`` accumulates ~1e-7 t of rounding per step, and a tolerance under
+    that adds a sliver step at each output time (measured: 402 steps instead of 400 in
+    0.1 s at dt 2.5e-4, shifting the state by 4e-3 l0)."""
+    return 1e-9 if np.dtype(dtype) == np.float64 else 1e-3
+
+
 @functools.lru_cache(maxsize=32)
 def _chunk_fn(model: Model, buffer: int):
     """A jitted chunk for ``model``: steps until ``t_target``, a failure, or a full buffer."""
@@ -103,7 +112,8 @@ def _chunk_fn(model: Model, buffer: int):
     def chunk(state: State, nbrs, params: Params, t_target):
         info_shape = jax.eval_shape(lambda: model.step(state, nbrs, params, jnp.asarray(c.dt))[2])
         records = jax.tree_util.tree_map(lambda s: jnp.zeros((buffer,) + s.shape, s.dtype), info_shape)
-        tol_t = 1e-9 * c.dt
+        tol = clock_tolerance(state.time.dtype)
+        tol_t = tol * c.dt
 
         def cond(carry):
             st, _, _, count, status = carry
@@ -113,7 +123,7 @@ def _chunk_fn(model: Model, buffer: int):
             st, nb, rec, count, _ = carry
             stable = model.stable_dt(st)
             remaining = t_target - st.time
-            n = jnp.ceil(remaining / stable - 1e-9)
+            n = jnp.ceil(remaining / stable - tol)
             dt = remaining / jnp.maximum(n, 1.0)
             new, nb_new, info = model.step(st, nb, params, dt)
             status = jnp.select(
@@ -229,13 +239,14 @@ def simulate(
     output_times = [min(config.output_every * (k + 1), config.t_end) for k in range(n_outputs)]
     if not output_times or output_times[-1] < config.t_end - 1e-12:
         output_times.append(config.t_end)
-    output_times = [t for t in output_times if t > float(state.time) + 1e-9 * config.dt]
+    tol_t = clock_tolerance(state.time.dtype) * config.dt
+    output_times = [t for t in output_times if t > float(state.time) + tol_t]
 
     wall_start = _time.perf_counter()
     status_text = "completed"
     try:
         for t_target in output_times:
-            while float(state.time) < t_target - 1e-9 * config.dt:
+            while float(state.time) < t_target - tol_t:
                 key = int(nbrs.max_occupancy)
                 args = (state, nbrs, params_arr, jnp.asarray(t_target, state.time.dtype))
                 if key not in compiled:

@@ -25,7 +25,7 @@ import numpy as np
 import optax
 
 from .config import Config, ConfigError, PARAM_NAMES, Params
-from .rollout import Rollout, Trajectory
+from .rollouts import Rollout, Trajectory
 from .scene import Scene
 from .theory import StandingWave
 
@@ -163,7 +163,7 @@ def validate(scene: Scene, config: Config, initial: Params, calibrated: Params, 
              horizon: float, capacity: int | None = None) -> dict:
     """Error and energy retention of both coefficient sets on the training horizon and
     on a longer one (forward only, one compiled rollout for both sets via ``vmap``)."""
-    from .rollout import ensemble, stack_params
+    from .rollouts import ensemble, stack_params
 
     roll = Rollout.build(scene, config, horizon=horizon, capacity=capacity, checkpoint=None)
     trajectories = jax.jit(lambda p: ensemble(roll, p))(stack_params([initial, calibrated]))

@@ -33,7 +33,7 @@ from jaxtyping import Array, Bool, Int
 
 from .config import Config, ConfigError, Params
 from .scene import Scene
-from .simulate import CFL, CG_FAILED, NONFINITE, OK, OUT_OF_DOMAIN, OVERFLOW, REASONS, SimulationError, validate
+from .simulation import CFL, CG_FAILED, NONFINITE, OK, OUT_OF_DOMAIN, OVERFLOW, REASONS, SimulationError, validate
 from .step import Model, State, StepInfo
 
 
@@ -47,7 +47,7 @@ class Trajectory(eqx.Module):
     overflow: Bool[Array, ""]
     failed: Bool[Array, ""]
     first_failure: Int[Array, ""]  # index of the first failed step (n_steps if none)
-    reason: Int[Array, ""]  # a status code of mpsjax.simulate (OK = 0)
+    reason: Int[Array, ""]  # a status code of mpsjax.simulation (OK = 0)
 
     def check(self) -> "Trajectory":
         """Raise :class:`~mpsjax.SimulationError` (host side) if a step failed; for an
@@ -163,7 +163,7 @@ def rollout(scene: Scene, config: Config, params: Params, n_steps: int, **option
 
 def stack_params(members: list[Params]) -> Params:
     """An ensemble of :class:`Params` stacked along a leading axis (for ``jax.vmap``)."""
-    return jax.tree_util.tree_map(lambda *v: jnp.stack([jnp.asarray(x, jnp.float64) for x in v]), *members)
+    return jax.tree_util.tree_map(lambda *v: jnp.stack([jnp.asarray(x, float) for x in v]), *members)
 
 
 def ensemble(roll: Rollout, members: Params) -> Trajectory:
