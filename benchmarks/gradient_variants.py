@@ -4,10 +4,12 @@ standing wave: where the wave's energy goes when the p_min repulsion is taken aw
 Each variant is one CLI run (``standing_wave.run_preset``, its own process); the
 report's metrics and the wave-energy series go to
 benchmarks/results/gradient_variants_t{T}.json and .png (rows of variants not rerun are kept).
+The committed round-1 files name the midpoint gradient by its old name, ``cmps``
+(``full-cmps...``, ``no-ds-cmps...``): those rows are the ``...-midpoint...`` variants.
 
     python benchmarks/gradient_variants.py --dx 0.02 --t-end 3
     python benchmarks/gradient_variants.py --dx 0.02 --t-end 10 \
-        --variants full-pmin,full-pmin-mixed,full-cmps-shifting-mixed-0.1,no-ds-cmps,no-ds-cmps-mixed,hl-gc-cmps
+        --variants full-pmin,full-pmin-mixed,full-midpoint-shifting-mixed-0.1,no-ds-midpoint,no-ds-midpoint-mixed,hl-gc-midpoint
     python benchmarks/gradient_variants.py --dx 0.02 --t-end 3 --out benchmarks/results/kernel_radius_t3.json \
         --variants full-pmin,full-pmin-re3.1,wend-re2.1,wend-re3.1,wend-re4.0
 """
@@ -27,22 +29,22 @@ WEND = FULL + "-WEND"
 VARIANTS = {  # name: (preset, extra CLI flags)
     "full-pmin": (FULL, []),
     "full-pmin-shifting": (FULL, ["--shifting"]),
-    "full-cmps": (FULL, ["--gradient", "cmps"]),
-    "full-cmps-noclamp": (FULL, ["--gradient", "cmps", "--no-clamp"]),
-    "full-cmps-shifting": (FULL, ["--gradient", "cmps", "--shifting"]),
-    "full-cmps-shifting-A0.5": (FULL, ["--gradient", "cmps", "--shifting", "--shifting-coefficient", "0.5"]),
-    "full-cmps-ds0.25": (FULL, ["--gradient", "cmps", "--ds-strength", "0.25"]),
-    "full-cmps-ds0.1": (FULL, ["--gradient", "cmps", "--ds-strength", "0.1"]),
+    "full-midpoint": (FULL, ["--gradient", "midpoint"]),
+    "full-midpoint-noclamp": (FULL, ["--gradient", "midpoint", "--no-clamp"]),
+    "full-midpoint-shifting": (FULL, ["--gradient", "midpoint", "--shifting"]),
+    "full-midpoint-shifting-A0.5": (FULL, ["--gradient", "midpoint", "--shifting", "--shifting-coefficient", "0.5"]),
+    "full-midpoint-ds0.25": (FULL, ["--gradient", "midpoint", "--ds-strength", "0.25"]),
+    "full-midpoint-ds0.1": (FULL, ["--gradient", "midpoint", "--ds-strength", "0.1"]),
     "full-difference-shifting": (FULL, ["--gradient", "difference", "--shifting"]),
     "full-pmin-mixed": (FULL, ["--mixed-source"]),
-    "full-cmps-mixed": (FULL, ["--gradient", "cmps", "--mixed-source"]),
-    "full-cmps-shifting-mixed": (FULL, ["--gradient", "cmps", "--shifting", "--mixed-source"]),
-    "full-cmps-shifting-mixed-0.1": (FULL, ["--gradient", "cmps", "--shifting", "--mixed-source",
+    "full-midpoint-mixed": (FULL, ["--gradient", "midpoint", "--mixed-source"]),
+    "full-midpoint-shifting-mixed": (FULL, ["--gradient", "midpoint", "--shifting", "--mixed-source"]),
+    "full-midpoint-shifting-mixed-0.1": (FULL, ["--gradient", "midpoint", "--shifting", "--mixed-source",
                                             "--mixed-relaxation", "0.1"]),
-    "no-ds-cmps": ("MPS-HS-HL-ECS-GC", ["--gradient", "cmps"]),
-    "no-ds-cmps-mixed": ("MPS-HS-HL-ECS-GC", ["--gradient", "cmps", "--mixed-source"]),
-    "no-ds-cmps-shifting-mixed": ("MPS-HS-HL-ECS-GC", ["--gradient", "cmps", "--shifting", "--mixed-source"]),
-    "hl-gc-cmps": ("HL,GC", ["--gradient", "cmps"]),
+    "no-ds-midpoint": ("MPS-HS-HL-ECS-GC", ["--gradient", "midpoint"]),
+    "no-ds-midpoint-mixed": ("MPS-HS-HL-ECS-GC", ["--gradient", "midpoint", "--mixed-source"]),
+    "no-ds-midpoint-shifting-mixed": ("MPS-HS-HL-ECS-GC", ["--gradient", "midpoint", "--shifting", "--mixed-source"]),
+    "hl-gc-midpoint": ("HL,GC", ["--gradient", "midpoint"]),
     "hl-gc-pmin": ("HL,GC", []),
     # operator radii (re_pnd = re_grad; re_lap 3.1 unless given): the Wendland kernel at 2.1 l0
     # weighs the 4 nearest neighbours 0.22 and the diagonal ones 0.04, i.e. hardly averages

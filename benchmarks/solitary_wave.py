@@ -11,7 +11,7 @@ crest_growth above 1.1).
 
     python benchmarks/solitary_wave.py --dx 0.01 --length 10.5 --t-end 9.5   # the seed's gauges 1-9 m (16-20 min a preset on the 2-core EPYC)
     python benchmarks/solitary_wave.py --dx 0.01 --length 4 --presets MPS-HS-HL-ECS-GC,MPS-HS-HL-ECS-GC-DS
-    python benchmarks/solitary_wave.py ... --presets MPS-HS-HL-ECS-GC --variant "--gradient cmps --mixed-source"
+    python benchmarks/solitary_wave.py ... --presets MPS-HS-HL-ECS-GC --variant "--gradient midpoint --mixed-source"
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ def main() -> None:
     ap.add_argument("--height-ratio", type=float, default=0.3)
     ap.add_argument("--t-end", type=float, default=None, help="end time, s (default: the scene's)")
     ap.add_argument("--presets", default=",".join(PRESETS))
-    ap.add_argument("--variant", default="", help="extra `mpsjax run` scheme options, e.g. '--gradient cmps'; "
+    ap.add_argument("--variant", default="", help="extra `mpsjax run` scheme options, e.g. '--gradient midpoint'; "
                     "rows are keyed by preset and variant")
     ap.add_argument("--reuse", action="store_true",
                     help="do not run where the HDF5 run exists: only recompute its row (the report changed)")

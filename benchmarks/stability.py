@@ -8,7 +8,7 @@ check at the scene's velocity scale stay on. Sizes are chosen so that the whole 
 in about 20 minutes on 2 CPU cores, plus 11 min for ``dam-break-fine`` (recorded in ``sizes``):
 
 * ``rotating-patch``: side 1 m, omega = 1 rad/s, dx = 0.05 m (400 particles), to
-  t omega = 5, ``gradient="cmps"`` (central pair forces: conserves angular momentum),
+  t omega = 5, ``gradient="midpoint"`` (central pair forces: conserves angular momentum),
   ``clamp_negative=False`` (benchmarks.md 5.3). Metric: ``|L(t)/L(0) - 1|`` at the end or
   at the last good frame. Also ``kinetic_ratio`` and ``detached_fraction``.
 * ``rotating-patch-shifting``: the same with particle shifting on, dt factor 1 only.
@@ -60,8 +60,8 @@ DT_FACTORS = (0.5, 1.0, 2.0)
 
 PATCH = dict(scene=dict(side=1.0, omega=1.0, dx=0.05), t_end=5.0, output_every=0.25)
 SIZES = {
-    "rotating-patch": dict(PATCH, gradient="cmps"),
-    "rotating-patch-shifting": dict(PATCH, gradient="cmps", shifting=True, dt_factors=(1.0,)),
+    "rotating-patch": dict(PATCH, gradient="midpoint"),
+    "rotating-patch-shifting": dict(PATCH, gradient="midpoint", shifting=True, dt_factors=(1.0,)),
     "rotating-patch-tic": dict(PATCH, gradient="tic", dt_factors=(1.0,)),
     "rotating-patch-tic-shifting": dict(PATCH, gradient="tic", shifting=True, dt_factors=(1.0,)),
     "rotating-patch-pmin": dict(PATCH, gradient="pmin", dt_factors=(1.0,)),

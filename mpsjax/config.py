@@ -47,7 +47,7 @@ def _check(condition: bool, field: str, reason: str) -> None:
 
 # --------------------------------------------------------------------------- schemes
 
-GRADIENTS = ("pmin", "cmps", "difference", "tic", "variational")
+GRADIENTS = ("pmin", "midpoint", "difference", "tic", "variational")
 PPE_OPERATORS = ("laplacian", "projection")
 DS_FORMS = ("position", "velocity")
 
@@ -88,10 +88,11 @@ class Schemes:
         gc: gradient correction matrix (Khayyer & Gotoh 2011).
         ds: dynamic stabilisation (Tsuruta, Khayyer & Gotoh 2013).
         kernel: ``"standard"`` (``re/r - 1``) or ``"wendland"`` (C2, the seed's eq. 2).
-        gradient: ``"pmin"`` (Koshizuka et al. 1998), ``"cmps"`` (antisymmetric pair
-            numerator ``p_i + p_j``, which conserves linear momentum; the
-            ``p_hat``-subtracted numerator of Khayyer & Gotoh 2008 as restated in
-            schemes.md gives no force for a linear field and is not offered) or
+        gradient: ``"pmin"`` (Koshizuka et al. 1998), ``"midpoint"`` (antisymmetric pair
+            numerator ``p_i + p_j``, Oochi 2010, which conserves linear momentum; called
+            ``"cmps"`` before 2026-12-20, a name old run files still carry; the
+            ``p_hat``-subtracted numerator of Khayyer & Gotoh 2008's CMPS as restated
+            in docs/numerics.md section 5 gives no force for a linear field and is not offered) or
             ``"difference"`` (``p_j - p_i``: exact for linear fields, no repulsion at all;
             meant for use with ``shifting``, which then keeps the particles ordered) or
             ``"tic"`` (tensile instability control, Sun et al. 2018, CMAME 345: the
@@ -152,21 +153,45 @@ class Schemes:
             _check(not self.gc, "schemes.gc", "GC breaks D = -G^T, which the projection PPE relies on")
 
     @property
-    def label(self) -> str:
-        """The seed's name for this combination, e.g. ``MPS-HS-HL-ECS-GC-DS-WEND``
-        (``EC`` for the energy-conserving preset)."""
-        if self == Schemes(**EC_PRESET):
+    def preset(self) -> str:
+        """The preset this combination starts from: the seed's name of its HS/HL/ECS/GC/DS
+        and kernel switches (``MPS-HS-HL-ECS-GC-DS-WEND``), or ``EC`` for the projection."""
+        if self.ppe == "projection":
             return "EC"
         parts = ["MPS"] + [name for name, flag in SCHEME_FLAGS.items() if getattr(self, flag)]
         if self.kernel == "wendland":
             parts.append("WEND")
         return "-".join(parts)
 
+    @property
+    def label(self) -> str:
+        """Every switch: :attr:`preset`, then each switch that differs from that preset's
+        defaults (``gradient=midpoint``, ``shifting``, ``no-clamp_negative`` ...).
+
+        >>> Schemes.parse("MPS-HS-HL", gradient="midpoint", clamp_negative=False).label
+        'MPS-HS-HL [gradient=midpoint, no-clamp_negative]'
+        """
+        base = self.preset
+        if base == "EC":
+            reference = Schemes(**EC_PRESET)
+        else:  # the preset's scheme switches, every other switch at its default
+            reference = Schemes(kernel=self.kernel, **{flag: getattr(self, flag) for flag in SCHEME_FLAGS.values()})
+        changed = []
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if value == getattr(reference, f.name):
+                continue
+            if isinstance(value, bool):
+                changed.append(f.name if value else f"no-{f.name}")
+            else:
+                changed.append(f"{f.name}={value}")
+        return base + (f" [{', '.join(changed)}]" if changed else "")
+
     @classmethod
     def parse(cls, text: str, **overrides: Any) -> "Schemes":
         """Parse ``--schemes``: a preset name, a comma list, ``all`` or ``none``.
 
-        >>> Schemes.parse("HS,HL").label
+        >>> Schemes.parse("HS,HL").preset
         'MPS-HS-HL'
         """
         text = text.strip()
@@ -397,6 +422,8 @@ class Config:
         data = dict(data)
         schemes = dict(data.pop("schemes", {}))
         schemes.pop("label", None)
+        if schemes.get("gradient") == "cmps":  # the midpoint gradient's name before 2026-12-20
+            schemes["gradient"] = "midpoint"
         return cls(schemes=Schemes(**schemes), **data)
 
     def to_json(self) -> str:

@@ -35,6 +35,22 @@ def test_schemes_parse(text, label):
     assert Schemes.parse(text).label == label
 
 
+def test_label_names_every_switch_that_differs_from_the_preset():
+    s = Schemes.parse("MPS-HS-HL-ECS-GC-DS", gradient="midpoint", shifting=True, mixed_source=True,
+                      clamp_negative=False, ds_form="velocity")
+    assert s.preset == "MPS-HS-HL-ECS-GC-DS"
+    assert s.label == ("MPS-HS-HL-ECS-GC-DS [gradient=midpoint, mixed_source, shifting, "
+                       "no-clamp_negative, ds_form=velocity]")
+    assert Schemes.parse("MPS-HS-HL-ECS-GC-DS").label == "MPS-HS-HL-ECS-GC-DS"
+
+
+def test_old_run_files_midpoint_gradient_name_is_read():
+    c = Config(schemes=Schemes(gradient="midpoint"))
+    data = c.to_dict()
+    data["schemes"]["gradient"] = "cmps"
+    assert Config.from_dict(data) == c
+
+
 def test_unknown_scheme_is_rejected():
     with pytest.raises(ConfigError, match="XYZ"):
         Schemes.parse("HS,XYZ")
@@ -60,7 +76,7 @@ def test_ec_preset_is_the_exact_projection():
     s = Schemes.parse("EC")
     assert (s.ppe, s.gradient, s.hs, s.clamp_negative, s.kernel) == ("projection", "variational", True, False, "wendland")
     assert s.label == "EC"
-    assert Schemes.parse("ec", collision=False).label != "EC"  # a changed switch is no longer the preset
+    assert Schemes.parse("ec", collision=False).label == "EC [no-collision]"  # a changed switch is named
 
 
 def test_projection_requires_its_adjoint_gradient():

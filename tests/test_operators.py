@@ -224,7 +224,7 @@ def test_tensile_instability_control_exerts_no_force_in_uniform_tension():
     instability that clumps the rotating patch); the difference form that TIC uses for
     interior particles in tension gives no force at all (round-off)."""
     tic, _, _ = _gradient_in_uniform_tension("tic")
-    midpoint, pos, inside = _gradient_in_uniform_tension("cmps")
+    midpoint, pos, inside = _gradient_in_uniform_tension("midpoint")
     assert np.abs(tic).max() < 1e-9 * 1000 / L0
     # the midpoint force -grad p points towards the nearest neighbour for most particles
     d = np.linalg.norm(pos[:, None] - pos[None], axis=-1)

@@ -38,8 +38,8 @@ def check(schemes):
 # the switches outside the 64 (gradient form, mixed source, shifting), in the combinations
 # the README's standing-wave study recommends looking at
 SWITCHES = {
-    "no-DS-midpoint-mixed": Schemes.parse("MPS-HS-HL-ECS-GC", gradient="cmps", mixed_source=True),
-    "full-midpoint-shifting-mixed": Schemes.parse("MPS-HS-HL-ECS-GC-DS", gradient="cmps", shifting=True,
+    "no-DS-midpoint-mixed": Schemes.parse("MPS-HS-HL-ECS-GC", gradient="midpoint", mixed_source=True),
+    "full-midpoint-shifting-mixed": Schemes.parse("MPS-HS-HL-ECS-GC-DS", gradient="midpoint", shifting=True,
                                                   mixed_source=True),
 }
 
@@ -56,8 +56,9 @@ def test_all_64_combinations_run(schemes):
     check(schemes)
 
 
-def test_switch_off_is_not_traced():
-    """A scheme that is off leaves no trace: fewer operations in the jaxpr."""
+@pytest.fixture(scope="module")
+def jaxpr_size():
+    """Number of equations in the step's jaxpr for a set of switches (a small tank)."""
     import jax
 
     from mpsjax import Model, Params
@@ -70,6 +71,14 @@ def test_switch_off_is_not_traced():
         nbrs = model.allocate(state)
         return len(jax.make_jaxpr(lambda s, n: model.step(s, n, Params(), 1e-3))(state, nbrs).jaxpr.eqns)
 
-    plain, with_ds = size(Schemes(collision=False)), size(Schemes(collision=False, ds=True))
-    assert with_ds > plain
-    assert size(Schemes(collision=False, ds=False)) == plain
+    return size
+
+
+@pytest.mark.parametrize("switch", ["hs", "hl", "ecs", "gc", "ds", "shifting", "collision"])
+def test_switch_off_is_not_traced(switch, jaxpr_size):
+    """Off means absent: switching one scheme on adds equations to the step's jaxpr. A
+    switch applied by ``jnp.where(flag, with, without)`` (traced either way) gives the
+    same count on and off and fails here."""
+    base = dict(hs=switch == "ecs", collision=False)  # ECS is a term of the HS source
+    on, off = Schemes(**{**base, switch: True}), Schemes(**{**base, switch: False})
+    assert jaxpr_size(on) > jaxpr_size(off)

@@ -42,7 +42,7 @@ def _torque_ratio(run, dt):
 def test_midpoint_gradient_exerts_no_torque_on_the_rotating_patch(patch):
     dt = patch.defaults["dt"]
     cfg = dict(dt=dt, t_end=8 * dt, output_every=dt, adaptive_dt=False)
-    run = simulate(patch, Config(**cfg, schemes=Schemes(gradient="cmps", clamp_negative=False, collision=False)),
+    run = simulate(patch, Config(**cfg, schemes=Schemes(gradient="midpoint", clamp_negative=False, collision=False)),
                    Params(viscosity=0.0), progress=False)
     # central pair forces F_ij || r*_ij: sum x* x F = 0 exactly; 1e-17 measured, the
     # bound is float64 round-off over ~400 x 12 pair terms
@@ -56,7 +56,7 @@ def test_midpoint_gradient_exerts_no_torque_on_the_rotating_patch(patch):
 def test_rotating_patch_angular_momentum_drift_and_tensile_pressure(patch):
     dt, omega, t_end = patch.defaults["dt"], patch.info["omega"], 0.2
     run = simulate(patch, Config(dt=dt, t_end=t_end, output_every=0.05, adaptive_dt=False,
-                                 schemes=Schemes(gradient="cmps", clamp_negative=False)), progress=False)
+                                 schemes=Schemes(gradient="midpoint", clamp_negative=False)), progress=False)
     fluid = patch.kind == 0
     lz = np.array([float(diagnostics.angular_momentum(x, u, fluid, patch.particle_mass))
                    for x, u in zip(run.frames["position"], run.frames["velocity"])])
@@ -85,7 +85,7 @@ def test_custom_wall_less_blob_falls_on_the_discrete_parabola():
     scene = Scene.from_particles(fluid, dx, velocity=spin, g=g, room=1.0)
     dt, steps = 2e-3, 20
     run = simulate(scene, Config(dt=dt, t_end=steps * dt, output_every=steps * dt, adaptive_dt=False,
-                                 schemes=Schemes(gradient="cmps", clamp_negative=False)), progress=False)
+                                 schemes=Schemes(gradient="midpoint", clamp_negative=False)), progress=False)
     y_mean = run.frames["position"][:, :, 1].mean(axis=1)
     v_mean = run.frames["velocity"][:, :, 1].mean(axis=1)
     # pressure, collision and viscous pair forces cancel pairwise, so the centre of

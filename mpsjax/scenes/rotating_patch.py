@@ -24,7 +24,7 @@ def rotating_patch(side: float = 1.0, omega: float = 1.0, dx: float = 0.05, rho:
 
     Theory (:mod:`mpsjax.theory.rotating_patch`): initial pressure series, centre value
     ``-0.14734 rho omega^2 side^2``; angular momentum ``-omega rho side^4 / 6`` (exactly
-    conserved by a central-force pressure gradient, e.g. ``Schemes(gradient="cmps")``).
+    conserved by a central-force pressure gradient, e.g. ``Schemes(gradient="midpoint")``).
     """
     if dx <= 0:
         raise ValueError(f"invalid dx: must be > 0, got {dx}")
