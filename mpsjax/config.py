@@ -75,7 +75,7 @@ no GC/ECS/DS/shifting. Not stable at rest under gravity: ``docs/numerics.md``.""
 
 @dataclasses.dataclass(frozen=True)
 class Schemes:
-    """Static switches of the accuracy schemes (schemes.md sections 2-8).
+    """Static switches of the accuracy schemes (docs/numerics.md section 5).
 
     Attributes:
         hs: higher-order source term, exact ``Dn/Dt`` (Khayyer & Gotoh 2009).

@@ -82,7 +82,7 @@ class LatticeReference:
             exact for ``x^2``.
         neighbours: number of lattice neighbours within ``re`` (``N0``).
         kappa: ``-sum w'(r_j) r_j / (d n0)``: the HS source on a lattice is
-            ``kappa n0 (-div u)``, not ``n0 (-div u)`` (schemes.md section 3).
+            ``kappa n0 (-div u)``, not ``n0 (-div u)`` (docs/numerics.md section 5.1).
         hl_sum: ``sum r_j^2 K(r_j)`` with the HL coefficient ``K``; the
             lattice-normalised HL multiplies ``(1/n0) sum K p_ij`` by
             ``2 d n0 / hl_sum``.

@@ -1,8 +1,8 @@
 """jax-md neighbour lists for a bounded 2-D domain.
 
-* ``Dense`` format (idx of shape ``(n, capacity)``, padded with ``n``): measured about
-  2x faster than ``Sparse`` for MPS pair sums on CPU (reference/jax-notes.md; our own
-  measurement is in ``benchmarks/results``).
+* ``Dense`` format (idx of shape ``(n, capacity)``, padded with ``n``): on the 10k-particle
+  tank a PND pair sum takes 0.69 ms against 2.10 ms with ``Sparse``, a rebuild 44 against
+  53 ms (2-core CPU, 2026-12-19; ``benchmarks/results/profile.md``).
 * The list cutoff is the largest operator radius plus a skin; ``update`` rebuilds only
   when some particle moved more than half the skin since the last build, otherwise it
   costs one displacement check.

@@ -1,6 +1,6 @@
 """MPS particle operators on a dense neighbour list.
 
-Conventions (DESIGN.md section 3, schemes.md section 0): pair vectors are ``j minus i``,
+Conventions (docs/numerics.md section 5.0): pair vectors are ``j minus i``,
 ``r_ij = r_j - r_i``, ``u_ij = u_j - u_i``, ``p_ij = p_j - p_i``; every sum runs over the
 neighbour slots of particle ``i`` that are real (not padding), not ``i`` itself and
 closer than the operator's radius. ``d = 2`` throughout.

@@ -1,7 +1,7 @@
 """One semi-implicit MPS time step, composed from the operators and the schemes.
 
 The step (Koshizuka & Oka 1996, with the schemes of Khayyer & Gotoh and Tsuruta et al.
-as static switches; equations in ``shared/reference/schemes.md``):
+as static switches; equations in docs/numerics.md section 5):
 
 1. at ``r^k, u^k``: PND ``n^k`` and, for ECS, ``Dn/Dt^k`` and ``e^k = (n^k - n0)/n0``;
 2. predictor (fluid only): ``u* = u^k + dt (nu L[u] + g)``, ``r* = r^k + dt u*``;

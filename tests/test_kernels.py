@@ -3,7 +3,8 @@ import pytest
 
 from mpsjax import kernels
 
-# schemes.md section 1.1 table (square 2-D lattice), printed to 4 decimals
+# lattice sums over the square 2-D lattice, 4 decimals (docs/numerics.md table 5.1; the same
+# values are printed by MPS-Basic refvalues.cpp and polymps setParameters)
 TABLE = [
     ("standard", 2.1, 6.5397, 1.3884), ("standard", 2.4, 9.7747, 1.7708),
     ("standard", 3.1, 18.9764, 2.4485), ("standard", 4.0, 35.6092, 3.7071),
@@ -22,14 +23,16 @@ def test_lattice_reference_matches_table(kernel, re, n0, lam):
 @pytest.mark.parametrize("kernel,re,kappa", [("standard", 2.1, 1.418), ("standard", 3.1, 1.238),
                                               ("wendland", 2.1, 1.860), ("wendland", 3.1, 1.290)])
 def test_hs_lattice_factor_kappa(kernel, re, kappa):
-    # schemes.md section 3 table; the 2.1 standard entry is 1.417 in section 4.3 (rounding)
+    # kappa = -sum w'(r_j) r_j / (d n0), worked on the lattice to 3 decimals (docs/numerics.md 5.1;
+    # 1.4175 at 2.1 l0, hence 1.417 or 1.418 by rounding)
     assert kernels.lattice_reference(kernel, re, 1.0).kappa == pytest.approx(kappa, abs=1.5e-3)
 
 
 @pytest.mark.parametrize("kernel,re,ratio", [("standard", 2.1, 2.126), ("standard", 3.1, 1.857),
                                               ("wendland", 2.1, 3.691), ("wendland", 3.1, 2.563)])
 def test_published_hl_overpredicts_laplacian_by_table_ratio(kernel, re, ratio):
-    # schemes.md section 4.3: published 2-D HL of x^2 over the exact 2
+    # published 2-D HL of x^2 over the exact 2 (docs/numerics.md 5.4; 1.126 relative error is the
+    # "constant-factor mismatch" reported in OpenMps issue 30 for 2.1 l0)
     assert kernels.lattice_reference(kernel, re, 1.0).hl_lattice_ratio == pytest.approx(ratio, abs=5e-4)
 
 

@@ -1,4 +1,4 @@
-"""Operator tests on square lattices (schemes.md section 11)."""
+"""Operator tests on square lattices (docs/numerics.md section 5)."""
 
 import jax.numpy as jnp
 import numpy as np

@@ -27,7 +27,7 @@ with the PPE
 leaves ``D u = 0`` on every unknown row to the CG tolerance. ``A`` is symmetric positive
 semi-definite (``A ~ -nabla^2``), and the corrector is an orthogonal projection in the
 kinetic-energy norm: ``E_k(u) = E_k(u*) - (m/2) |u* - u|^2``, it only removes energy, by
-exactly the divergent part of ``u*`` (energy-conservation.md section 2a). The standard
+exactly the divergent part of ``u*`` (docs/numerics.md section 2). The standard
 ``L p = (rho/dt) D u*`` with an unrelated Laplacian ``L`` does not: each step leaves or
 removes energy whatever ``dt`` is.
 

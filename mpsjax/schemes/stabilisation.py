@@ -16,7 +16,7 @@ How the displacement is applied is :attr:`mpsjax.Schemes.ds_form`:
 
 * ``"velocity"`` (OpenMps): ``u_i += delta r_i / dt`` and ``r_i += delta r_i``. The gap
   is a length, so the velocity kick grows as ``1/dt``: refining dt injects more energy
-  and scatters particles (energy-conservation.md section 2b, measured in
+  and scatters particles (docs/numerics.md section 3, measured in
   ``benchmarks/results/convergence.json``).
 * ``"position"`` (default): ``r_i += delta r_i``, and the pair's approach velocity is
   removed instead of adding ``delta r / dt``: for the same close pairs that approach
