@@ -9,7 +9,7 @@ in about 20 minutes on 2 CPU cores, plus 11 min for ``dam-break-fine`` (recorded
 
 * ``rotating-patch``: side 1 m, omega = 1 rad/s, dx = 0.05 m (400 particles), to
   t omega = 5, ``gradient="midpoint"`` (central pair forces: conserves angular momentum),
-  ``clamp_negative=False`` (benchmarks.md 5.3). Metric: ``|L(t)/L(0) - 1|`` at the end or
+  ``clamp_negative=False`` (docs/benchmarks.md section 5.3). Metric: ``|L(t)/L(0) - 1|`` at the end or
   at the last good frame. Also ``kinetic_ratio`` and ``detached_fraction``.
 * ``rotating-patch-shifting``: the same with particle shifting on, dt factor 1 only.
 * ``rotating-patch-tic`` (and ``-tic-shifting``): the same with the tensile instability

@@ -37,7 +37,7 @@ def _common(data: dict[str, Any]) -> dict[str, Any]:
 
 
 def hydrostatic(data: dict[str, Any]) -> dict[str, Any]:
-    """Pressure profile against ``rho g (H - y)`` in both conventions of benchmarks.md 4.2.
+    """Pressure profile against ``rho g (H - y)`` in both conventions of docs/benchmarks.md section 4.2.
 
     The profile is averaged over the second half of the frames, per horizontal layer of
     thickness l0 (fluid particles, by current height); errors are relative to rho g H.
@@ -255,7 +255,7 @@ def standing_wave(data: dict[str, Any]) -> dict[str, Any]:
       E_w = E_k + E_p - E_p,still (E_p,still of the same particles stacked flat).
     * ``energy_retention_profile``: the same with the settling-proof
       E_w = E_k + (rho g / 2) int (eta - mean eta)^2 dx, eta from the surface profile
-      of the frames (benchmarks.md 1.5).
+      of the frames (docs/benchmarks.md section 1.5).
     * ``fit_3T_*``, ``rms_error_3T_fitted``: the split of ``rms_error_3T`` by
       :func:`fit_standing_wave` (initial amplitude ratio, amplitude decay rate in 1/s,
       frequency ratio, level offset over a; what the fit leaves, over a).
@@ -350,7 +350,7 @@ def solitary_wave(data: dict[str, Any]) -> dict[str, Any]:
       gauges), with ``celerity_theory = sqrt(g (h + H))`` for the target H and for the
       measured first-gauge H (``celerity_theory_measured``);
     * ``decay_vs_keulegan``: a/h at the 9 m gauge over Keulegan's laminar prediction
-      from the 1 m value (2-D, bed only; benchmarks.md 2.4), when both gauges exist;
+      from the 1 m value (2-D, bed only; docs/benchmarks.md section 2.4), when both gauges exist;
     * ``crest_growth``: the largest a/h of the later gauges over the first gauge's. A
       solitary wave over a flat bed only decays (Keulegan), so a value above 1 by more
       than the gauge noise (about +-0.02 in a/h measured at dx 0.01 m, i.e. ~1.07 on a

@@ -111,7 +111,7 @@ def test_the_piston_does_work_only_while_it_moves(tmp_h5):
     np.testing.assert_array_equal(work[after], 0.0)  # a wall at rest does no work
     # while moving it pushes the water: it must supply at least the energy of the
     # solitary wave, (8/(3 sqrt 3)) rho g H^1.5 h^1.5 = 2.5 J/m for H/h = 0.3
-    # (benchmarks.md 2.4); measured 8.5 J/m (the wave plus the water it lifts into it)
+    # (docs/benchmarks.md section 2.4); measured 8.5 J/m (the wave plus the water it lifts into it)
     assert work.sum() > 2.5
     total = result.steps["budget"].sum(axis=1).cumsum()
     np.testing.assert_allclose(total, _mechanical_energy_change(result), rtol=0, atol=1e-9)

@@ -1,4 +1,4 @@
-"""Hydrostatic tank (reference/benchmarks.md section 4), coarse, 2 s."""
+"""Hydrostatic tank (docs/benchmarks.md section 4), coarse, 2 s."""
 
 import pytest
 
@@ -18,7 +18,7 @@ def metrics(tmp_path_factory):
 
 def test_time_averaged_pressure_profile_matches_the_weight_of_the_water(metrics):
     # Issue target: within 2 % of rho g H of rho g (H_c - y), H_c the fill depth (the weight
-    # of the water above y; benchmarks.md 4.2), over the solved layers. Measured 1.54 %
+    # of the water above y; docs/benchmarks.md section 4.2), over the solved layers. Measured 1.54 %
     # (max) / 0.49 % (l2) at dx = 0.02 m.
     assert metrics["pressure_profile_error_continuum_linf"] < 0.02
 
@@ -30,7 +30,7 @@ def test_pressure_profile_against_the_surface_particle_centres(metrics):
 
 
 def test_kinetic_energy_stays_small(metrics):
-    # issue target 1e-4 g H per unit mass (benchmarks.md 4.2); measured 0.88x of it at dx = 0.02
+    # issue target 1e-4 g H per unit mass (docs/benchmarks.md section 4.2); measured 0.88x of it at dx = 0.02
     # (the full preset, dt 2e-3, second second)
     assert metrics["kinetic_energy_per_mass_max_late"] < metrics["kinetic_energy_per_mass_limit"]
 

@@ -71,6 +71,6 @@ def test_crest_height_near_the_target(short_run):
 
 @pytest.mark.slow  # CI budget: see README *Tests*
 def test_crest_travels_at_the_solitary_wave_celerity(short_run):
-    # c = sqrt(g (h + H)) = 1.129 m/s for H/h = 0.3 (benchmarks.md 2.2); band 5 % (issue 4);
+    # c = sqrt(g (h + H)) = 1.129 m/s for H/h = 0.3 (docs/benchmarks.md section 2.2); band 5 % (issue 4);
     # measured 1.116 m/s (crest times: centroid of the top half of each peak)
     assert short_run["celerity"] == pytest.approx(short_run["celerity_theory"], rel=0.05)

@@ -1,6 +1,6 @@
 """Hard cases, small and short (the full map is benchmarks/stability.py).
 
-* rotating square patch (benchmarks.md 5.3): the antisymmetric ``p_i + p_j`` gradient
+* rotating square patch (docs/benchmarks.md section 5.3): the antisymmetric ``p_i + p_j`` gradient
   exerts no torque, so angular momentum drifts only by the splitting error;
 * custom scene from Python: a wall-less blob in free fall keeps its centre of mass on
   the exact discrete parabola (internal forces cancel pairwise);

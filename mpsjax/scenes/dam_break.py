@@ -1,4 +1,4 @@
-"""Dam break (Koshizuka & Oka 1996; Martin & Moyce 1952; reference/benchmarks.md section 3)."""
+"""Dam break (Koshizuka & Oka 1996; Martin & Moyce 1952; docs/benchmarks.md section 3)."""
 
 from __future__ import annotations
 

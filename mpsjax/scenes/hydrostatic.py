@@ -1,4 +1,4 @@
-"""Still water in a tank (MPS-Basic "hydrostatic"; reference/benchmarks.md section 4)."""
+"""Still water in a tank (MPS-Basic "hydrostatic"; docs/benchmarks.md section 4)."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ def hydrostatic(width: float = 0.36, depth: float = 0.48, dx: float = 0.012, g: 
     ``perturbation`` (in units of ``dx``) displaces every fluid particle from its lattice
     site by ``epsilon dx`` in each coordinate, ``epsilon`` uniform in
     ``[-perturbation, perturbation]`` (numpy generator seeded with ``seed``): the
-    stability stress case starts from 0.05 (benchmarks.md section 4: the noise must
+    stability stress case starts from 0.05 (docs/benchmarks.md section 4: the noise must
     decay, not grow).
 
     Theory: ``p(y) = rho g (H - y)`` with ``H`` the centre of the top particle row (the

@@ -1,4 +1,4 @@
-"""Rotating square patch (Colagrossi 2005; reference/benchmarks.md section 5.3).
+"""Rotating square patch (Colagrossi 2005; docs/benchmarks.md section 5.3).
 
 A hard case for tensile stability: no gravity, no walls, free surface on all four sides
 and a negative (tensile) pressure everywhere inside.

@@ -1,5 +1,5 @@
 """Solitary wave made by a Goring piston in a flume (the seed's second benchmark;
-reference/benchmarks.md section 2)."""
+docs/benchmarks.md section 2)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Standing wave in a closed tank (HMPS test; reference/benchmarks.md section 1)."""
+"""Standing wave in a closed tank (HMPS test; docs/benchmarks.md section 1)."""
 
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ def flat_potential_energy(n_fluid: int, width: float, dx: float, rho: float, g: 
     """E_p (J/m) of the same ``n_fluid`` particles stacked flat on the square lattice.
 
     Rows of ``width/dx`` particles at ``y = (j + 1/2) dx``, the remainder in a top row.
-    Used for the wave energy ``E_w = E_k + E_p - E_p,still`` (benchmarks.md 1.5).
+    Used for the wave energy ``E_w = E_k + E_p - E_p,still`` (docs/benchmarks.md section 1.5).
     """
     cols = int(round(width / dx))
     full, rest = divmod(n_fluid, cols)

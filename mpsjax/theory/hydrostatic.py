@@ -1,4 +1,4 @@
-"""Hydrostatic pressure in a still tank (``benchmarks.md`` section 4.2).
+"""Hydrostatic pressure in a still tank (``docs/benchmarks.md`` section 4.2).
 
 Equation
 --------

@@ -1,4 +1,4 @@
-"""Rotating square patch: the initial pressure field (``benchmarks.md`` section 5.3).
+"""Rotating square patch: the initial pressure field (``docs/benchmarks.md`` section 5.3).
 
 A fluid square of side ``L`` in rigid rotation ``u = omega y``, ``v = -omega x`` (about
 its centre, no gravity, free surface on all sides). The incompressible Euler equations
@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-CENTRE_PRESSURE_COEFFICIENT = -0.14734  # p_c / (rho omega^2 L^2), benchmarks.md 5.3
+CENTRE_PRESSURE_COEFFICIENT = -0.14734  # p_c / (rho omega^2 L^2), docs/benchmarks.md section 5.3
 
 
 def pressure(x: ArrayLike, y: ArrayLike, side: float = 1.0, omega: float = 1.0, rho: float = 1000.0,

@@ -1,6 +1,6 @@
 """Solitary wave: first-order profile, Goring piston paddle, Keulegan damping.
 
-Reference solutions for the solitary-wave benchmark (``benchmarks.md``
+Reference solutions for the solitary-wave benchmark (``docs/benchmarks.md``
 sections 2.2-2.4). Still depth ``h``, target wave height ``H``, gravity ``g``.
 
 Profile (Boussinesq / KdV, first order)

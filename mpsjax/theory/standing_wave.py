@@ -1,7 +1,7 @@
 """Second-order standing wave in a closed rectangular tank (initial-value problem).
 
-Reference solution for the standing-wave benchmark (``benchmarks.md`` sections
-1.2-1.4). A 2-D tank of length ``L`` with vertical walls at ``x = 0`` and
+Reference solution for the standing-wave benchmark (``docs/benchmarks.md``
+sections 1.2-1.4). A 2-D tank of length ``L`` with vertical walls at ``x = 0`` and
 ``x = L`` and a flat bottom holds water of still depth ``d``. At ``t = 0`` the
 fluid is at rest and the free surface is ``y = d + a cos(k x)`` with
 ``k = m pi / L``.
@@ -28,8 +28,8 @@ non-periodic and is the signature of the initial-value solution of
 Wu & Eatock Taylor (1994), "Finite element analysis of two-dimensional
 non-linear transient water waves", Appl. Ocean Res. 16, as opposed to the
 periodic Penney-Price / Tadjbakhsh-Keller standing wave. (The formula was
-derived by a Stokes expansion in ``benchmarks.md``; it is flagged there as not
-yet checked term by term against the paper.)
+derived for this project by a Stokes expansion, ``docs/benchmarks.md`` section
+1.2; it is not yet checked term by term against the paper.)
 
 Deep-water limit (``th -> 1``)::
 

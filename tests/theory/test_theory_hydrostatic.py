@@ -1,4 +1,4 @@
-"""Tests of mpsjax.theory.hydrostatic (benchmarks.md section 4.2)."""
+"""Tests of mpsjax.theory.hydrostatic (docs/benchmarks.md section 4.2)."""
 
 import numpy as np
 import pytest
@@ -31,7 +31,7 @@ def test_pressure_sign():
 
 def test_continuum_convention_offset():
     # A continuum column of N layers has H_c = N l0, l0/2 above the MPS reference; the two
-    # pressures differ by rho g l0 / 2 = 60 Pa for l0 = 0.012, g = 10 (benchmarks.md 4.2).
+    # pressures differ by rho g l0 / 2 = 60 Pa for l0 = 0.012, g = 10 (docs/benchmarks.md section 4.2).
     l0, rho, g, n = 0.012, 1000.0, 10.0, 40
     y = np.linspace(0.0, 0.4, 9)
     diff = pressure(y, n * l0, rho, g) - pressure(y, (n - 0.5) * l0, rho, g)

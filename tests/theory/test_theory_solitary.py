@@ -1,4 +1,4 @@
-"""Tests of mpsjax.theory.solitary against benchmarks.md sections 2.2-2.4."""
+"""Tests of mpsjax.theory.solitary against docs/benchmarks.md sections 2.2-2.4."""
 
 import math
 
@@ -16,7 +16,7 @@ from mpsjax.theory.solitary import (
     wavenumber,
 )
 
-H_DEPTH = 0.1  # benchmarks.md 2.1-2.4 use h = 0.1 m
+H_DEPTH = 0.1  # docs/benchmarks.md sections 2.1-2.4 use h = 0.1 m
 EPS_REPR = 1e-12  # margin for the binary representation of printed values
 EPS32 = float(np.finfo(np.float32).eps)
 

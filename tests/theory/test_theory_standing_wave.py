@@ -1,4 +1,4 @@
-"""Tests of mpsjax.theory.standing_wave against benchmarks.md sections 1.2-1.5."""
+"""Tests of mpsjax.theory.standing_wave against docs/benchmarks.md sections 1.2-1.5."""
 
 import math
 
@@ -17,7 +17,7 @@ def half_unit(printed: str) -> float:
 # Rounding tolerance plus a 1e-12 margin for binary representation of the printed value.
 EPS_REPR = 1e-12
 
-# benchmarks.md 1.3: (L, d, a, m, k, omega, T, omega2, a^2 k/(8 th^3)), values as printed.
+# docs/benchmarks.md section 1.3: (L, d, a, m, k, omega, T, omega2, a^2 k/(8 th^3)), values as printed.
 TABLE_1_3 = [
     (1.0, 0.5, 0.05, 1, "3.1416", "5.3166", "1.1818", "7.8363", "0.00127"),
     (1.0, 0.5, 0.05, 2, "6.2832", "7.8363", "0.8018", "11.1029", "0.00199"),
@@ -87,7 +87,7 @@ def test_linear_limit_eta2_over_eta1_is_order_ka():
     assert ratios[-1] * StandingWave(L, d, 1e-5).k * 1e-5 < 1e-4  # -> 0 as a -> 0
 
 
-# benchmarks.md 1.4: L = 1.0, d = 0.5, a = 0.05; (t, m=1 centre eta2, m=1 left wall eta,
+# docs/benchmarks.md section 1.4: L = 1.0, d = 0.5, a = 0.05; (t, m=1 centre eta2, m=1 left wall eta,
 # m=2 centre eta), printed to 1e-5 m.
 TABLE_1_4 = [
     ("0.00", "0.00000", "+0.05000", "-0.05000"),
