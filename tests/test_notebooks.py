@@ -11,6 +11,7 @@ rest under ``-m slow``); the calibration notebook would take CI on the Xeon to a
 
 import glob
 import os
+import sys
 
 import pytest
 
@@ -23,14 +24,23 @@ def test_notebooks_are_found():
     assert {"calibration.ipynb", "quickstart.ipynb", "schemes.ipynb"} <= names
 
 
-def test_notebooks_are_committed_without_outputs():
+def test_committed_notebooks_show_outputs_of_their_current_code():
+    """Committed executed (``python benchmarks/run_notebooks.py``): every code cell ran,
+    each notebook shows a figure, and no code cell changed after it last ran."""
     import nbformat
+
+    sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
+    from run_notebooks import source_hash
 
     for path in NOTEBOOKS:
         nb = nbformat.read(path, as_version=4)
-        for cell in nb.cells:
-            if cell.cell_type == "code":
-                assert not cell.outputs and cell.execution_count is None, f"{path}: clear the outputs"
+        name = os.path.basename(path)
+        code = [c for c in nb.cells if c.cell_type == "code"]
+        assert all(c.execution_count is not None for c in code), f"{name}: run benchmarks/run_notebooks.py"
+        images = [o for c in code for o in c.outputs if "image/png" in o.get("data", {})]
+        assert images, f"{name}: no figure in the committed outputs"
+        recorded = nb.metadata.get("mpsjax", {}).get("source_sha256")
+        assert recorded == source_hash(nb), f"{name}: code changed since it ran; rerun benchmarks/run_notebooks.py"
 
 
 IN_CI = {"quickstart.ipynb", "schemes.ipynb"}
