@@ -66,7 +66,7 @@ def main() -> None:
     ap.add_argument("--overhead-t-end", type=float, default=1.0,
                     help="simulated time of the with/without --budget timing runs (0: skip)")
     ap.add_argument("--still-presets", default="",
-                    help="presets also run with a flat surface (amplitude 1e-6 m): the settling baseline, "
+                    help="presets also run with a flat surface (amplitude 0): the settling baseline, "
                          "subtracted to give the wave's own budget")
     ap.add_argument("--reuse", action="store_true", help="reuse HDF5 runs already in results/runs/")
     ap.add_argument("--out", default=os.path.join(HERE, "results", "energy_budget.json"))
@@ -95,7 +95,7 @@ def main() -> None:
                               **{k: v[::every].tolist() for k, v in cumulative.items()}}
         if preset in args.still_presets.split(",") and row.get("budget"):
             still_path = os.path.join(runs_dir, f"energy_budget_still_{preset}_dx{args.dx}.h5")
-            run(preset, args.dx, args.t_end, still_path, amplitude=1e-6, reuse=args.reuse)
+            run(preset, args.dx, args.t_end, still_path, amplitude=0.0, reuse=args.reuse)
             still = report.budget(io.read(still_path))
             row["still_budget"], row["still_measured"] = still["mechanisms"], still["measured"]
             row["wave_budget"] = {k: v - still["mechanisms"][k] for k, v in row["budget"].items()}

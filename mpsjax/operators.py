@@ -120,6 +120,18 @@ def density_rate(
     return jnp.sum(dw_over_r * jnp.sum(pairs.dx * du, axis=-1), axis=1)
 
 
+def variational_gradient(
+    pairs: Pairs, pressure: Float[Array, " n"], dw_over_r: Float[Array, "n m"], kappa_n0
+) -> Float[Array, "n 2"]:
+    """``-(1/(kappa n0)) sum_j (w'/r)(p_i + p_j) r_ij``: minus the adjoint of
+    :func:`density_rate` over ``kappa n0`` (Hamiltonian MPS's pair force; the gradient
+    of the exact projection, :mod:`mpsjax.schemes.projection`). Antisymmetric pair
+    terms: conserves linear and angular momentum.
+    """
+    pair = dw_over_r * (pressure[:, None] + pairs.gather(pressure))
+    return -jnp.sum(pair[..., None] * pairs.dx, axis=1) / kappa_n0
+
+
 def moment_matrix(pairs: Pairs, weights: Float[Array, "n m"], n0) -> Float[Array, "n 2 2"]:
     """GC moment matrix ``B_i = (1/n0) sum_j w_ij r_ij (x) r_ij / r^2`` (= I/d on a lattice)."""
     outer = pairs.dx[..., :, None] * pairs.dx[..., None, :]

@@ -262,6 +262,8 @@ def standing_wave(data: dict[str, Any]) -> dict[str, Any]:
     * ``amplitude_ratio``: mean crest height at the centre over the last 2 periods over
       the theory's over the same windows.
     * ``settling``: change of the mean surface level (profile) from t = 0 to the end, m.
+
+    A run with ``amplitude = 0`` (flat surface) gets the common metrics only.
     """
     from .theory import StandingWave
 
@@ -269,6 +271,8 @@ def standing_wave(data: dict[str, Any]) -> dict[str, Any]:
     info = attrs["scene_info"]
     rho, g, l0 = float(attrs["rho"]), float(attrs["g"]), float(attrs["l0"])
     L, d, a, m = float(info["length"]), float(info["depth"]), float(info["amplitude"]), int(info["mode"])
+    if a == 0:  # a flat surface (the settling baseline): nothing to compare with a wave
+        return _common(data)
     wave = StandingWave(length=L, depth=d, amplitude=a, mode=m, g=g)
     T = wave.period
     t = data["probes/time"]

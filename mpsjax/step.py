@@ -193,8 +193,7 @@ class Model:
             # -(1/(kappa n0)) sum_j (w'/r)(p_i + p_j) r_ij: the adjoint of the HS divergence
             # (mpsjax.schemes.projection); p is 0 on dummies and the free surface
             c = self._weights(pr, self.config.re_pnd * self.l0, kernels.weight_derivative_over_r)
-            pair = c * (p[:, None] + pr.gather(p))
-            return -jnp.sum(pair[..., None] * pr.dx, axis=1) / (self.ref_pnd.kappa * self.ref_pnd.n0)
+            return operators.variational_gradient(pr, p, c, self.ref_pnd.kappa * self.ref_pnd.n0)
         re = self.config.re_grad * self.l0
         n0 = self.ref_grad.n0
         in_grad = kind != DUMMY

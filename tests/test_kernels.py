@@ -20,12 +20,14 @@ def test_lattice_reference_matches_table(kernel, re, n0, lam):
     assert ref.lam / 0.01**2 == pytest.approx(lam, abs=5e-5)
 
 
-@pytest.mark.parametrize("kernel,re,kappa", [("standard", 2.1, 1.418), ("standard", 3.1, 1.238),
+@pytest.mark.parametrize("kernel,re,kappa", [("standard", 2.1, 1.4175), ("standard", 3.1, 1.238),
                                               ("wendland", 2.1, 1.860), ("wendland", 3.1, 1.290)])
 def test_hs_lattice_factor_kappa(kernel, re, kappa):
-    # kappa = -sum w'(r_j) r_j / (d n0), worked on the lattice to 3 decimals (docs/numerics.md 5.1;
-    # 1.4175 at 2.1 l0, hence 1.417 or 1.418 by rounding)
-    assert kernels.lattice_reference(kernel, re, 1.0).kappa == pytest.approx(kappa, abs=1.5e-3)
+    # kappa = -sum w'(r_j) r_j / (d n0) on the lattice (docs/numerics.md 5.1); by hand for the
+    # standard kernel at 2.1 l0: sum(re/r) / (2 n0) = 18.5397 / 13.0794 = 1.41747. Half a unit
+    # of the last printed digit.
+    tol = 5e-5 if kernel == "standard" and re == 2.1 else 5e-4
+    assert kernels.lattice_reference(kernel, re, 1.0).kappa == pytest.approx(kappa, abs=tol)
 
 
 @pytest.mark.parametrize("kernel,re,ratio", [("standard", 2.1, 2.126), ("standard", 3.1, 1.857),

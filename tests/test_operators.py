@@ -93,20 +93,30 @@ def test_compressive_velocity_gives_positive_pressure(schemes):
     centre = int(np.argmin(np.linalg.norm(scene.position, axis=1)))
     assert float(new.pressure[centre]) > 0.0
     assert float(info.cg_residual) <= 1e-8
+    if schemes == Schemes(hs=True):
+        # magnitude: on the lattice Dn/Dt = kappa n0 (-div u) = 2 kappa n0 c, so the PPE is
+        # lap p = -2 kappa rho c / dt with p = 0 on the block's edge (side 0.2 m); the series
+        # solution of the square's Poisson problem gives p_c = 0.07367 (2 kappa rho c/dt) L^2
+        # = 4177 Pa (kappa 1.4175, c 0.5 1/s). Measured 4509 Pa (+8 %: the surface ring and the
+        # cut-off stencil next to it); bound 15 %. A source off by kappa is off by 42 %.
+        kappa = model.ref_pnd.kappa
+        series = 0.07367 * (2 * kappa * 1000.0 * 0.5 / 1e-3) * 0.2**2
+        assert float(new.pressure[centre]) == pytest.approx(series, rel=0.15)
 
 
 def test_gc_gradient_is_exact_for_linear_field_on_perturbed_lattice():
+    """The step's own GC (adjugate inverse, determinant guard, 1/d): exact for a linear
+    field on a jittered lattice (round-off, rtol 1e-10), where the plain gradient is not."""
     pos, pr, c, idx = lattice_pairs(jitter=0.2, seed=3)
-    re = 2.1 * L0
-    n0 = kernels.lattice_reference("standard", re, L0).n0
-    w = pr.kernel("standard", re)
     f = 3.0 * pos[:, 0] - 2.0 * pos[:, 1]
-    diff = jnp.where(w > 0, pr.gather(f) - f[:, None], 0.0)
-    plain = operators.gradient(pr, diff, w, n0)
-    b = operators.moment_matrix(pr, w, n0)
-    corrected = jnp.linalg.solve(b, plain[..., None] / 2)[..., 0]  # C_i/d applied to the plain gradient
-    assert np.abs(np.asarray(plain[c]) - [3, -2]).max() > 1e-3  # the perturbation matters ...
-    np.testing.assert_allclose(np.asarray(corrected[c]), [3.0, -2.0], rtol=1e-10)  # ... and GC removes it
+    kind = jnp.zeros(pos.shape[0], jnp.int32)
+    surface = jnp.zeros(pos.shape[0], bool)
+    gradients = {}
+    for gc in (False, True):
+        _, model = _still_block_model(Schemes(gradient="difference", gc=gc))
+        gradients[gc] = np.asarray(model._pressure_gradient(pr, f, kind, surface)[c])
+    assert np.abs(gradients[False] - [3, -2]).max() > 1e-3  # the perturbation matters ...
+    np.testing.assert_allclose(gradients[True], [3.0, -2.0], rtol=1e-10)  # ... and GC removes it
 
 
 def ppe_problem(n: int, unknown_radius: float, seed: int = 0):
@@ -183,6 +193,7 @@ def test_shifting_moves_a_displaced_particle_back():
     assert shift[c, 0] < 0
     assert abs(shift[c, 1]) < 1e-12 * L0  # the displacement is along x: so is the gradient
     assert np.linalg.norm(shift, axis=1).max() <= 0.1 * L0 * (1 + 1e-12)
+    assert np.linalg.norm(shift[c]) == pytest.approx(0.1 * L0, rel=1e-12)  # a D 10x too small fails
 
 
 @pytest.mark.parametrize("mixed", [False, True], ids=["hs", "hs-mixed"])

@@ -56,29 +56,57 @@ def test_all_64_combinations_run(schemes):
     check(schemes)
 
 
-@pytest.fixture(scope="module")
-def jaxpr_size():
-    """Number of equations in the step's jaxpr for a set of switches (a small tank)."""
+def _tracer(schemes):
+    """Build the model of a small tank with these switches; return a function that traces
+    one step and gives its jaxpr's size (building first: the lattice constants call
+    kernel functions that a test may patch afterwards)."""
     import jax
 
     from mpsjax import Model, Params
 
     scene = scenes.build("hydrostatic", width=0.24, depth=0.24, dx=0.03)
-
-    def size(schemes):
-        model = Model.build(scene, Config(schemes=schemes))
-        state = model.initial_state(scene)
-        nbrs = model.allocate(state)
-        return len(jax.make_jaxpr(lambda s, n: model.step(s, n, Params(), 1e-3))(state, nbrs).jaxpr.eqns)
-
-    return size
+    model = Model.build(scene, Config(schemes=schemes))
+    state = model.initial_state(scene)
+    nbrs = model.allocate(state)
+    return lambda: len(jax.make_jaxpr(lambda s, n: model.step(s, n, Params(), 1e-3))(state, nbrs).jaxpr.eqns)
 
 
-@pytest.mark.parametrize("switch", ["hs", "hl", "ecs", "gc", "ds", "shifting", "collision"])
-def test_switch_off_is_not_traced(switch, jaxpr_size):
-    """Off means absent: switching one scheme on adds equations to the step's jaxpr. A
-    switch applied by ``jnp.where(flag, with, without)`` (traced either way) gives the
-    same count on and off and fails here."""
-    base = dict(hs=switch == "ecs", collision=False)  # ECS is a term of the HS source
-    on, off = Schemes(**{**base, switch: True}), Schemes(**{**base, switch: False})
-    assert jaxpr_size(on) > jaxpr_size(off)
+def _trace(schemes):
+    return _tracer(schemes)()
+
+
+def _entry_points():
+    from mpsjax import Model, kernels, operators
+    from mpsjax.schemes import stabilisation
+
+    # the function only the switch calls (looked up at call time, so a patch reaches it)
+    return {"hl": (kernels, "higher_order_laplacian_kernel"), "gc": (operators, "moment_matrix"),
+            "ds": (stabilisation, "ds_displacement"), "shifting": (Model, "_shifting"),
+            "collision": (Model, "_collision"), "hs": (operators, "density_rate")}
+
+
+class _Traced(Exception):
+    pass
+
+
+@pytest.mark.parametrize("switch", ["hs", "hl", "gc", "ds", "shifting", "collision"])
+def test_switch_off_is_not_traced(switch, monkeypatch):
+    """Off means absent: with the scheme's own function made to raise, a step with the
+    switch off still traces, and one with it on does not (so the patch point is live). A
+    scheme computed and then discarded, or selected by ``jnp.where``, fails here."""
+    owner, name = _entry_points()[switch]
+    off = _tracer(Schemes(**{"collision": False, switch: False}))
+    on = _tracer(Schemes(**{"collision": False, switch: True}))
+
+    def boom(*args, **kwargs):
+        raise _Traced(switch)
+
+    monkeypatch.setattr(owner, name, boom)
+    off()
+    with pytest.raises(_Traced):
+        on()
+
+
+def test_ecs_off_is_not_traced():
+    # ECS is inline in the step (terms of the HS source): off must trace fewer equations
+    assert _trace(Schemes(hs=True, ecs=True, collision=False)) > _trace(Schemes(hs=True, collision=False))

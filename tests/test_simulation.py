@@ -67,7 +67,10 @@ def test_resume_refuses_a_run_of_another_scene(tmp_h5):
         simulate(scenes.build("dam-break", dx=0.04), Config(**CFG), resume=tmp_h5, progress=False)
 
 
-def test_too_large_fixed_dt_stops_with_cfl_error(tmp_h5):
+def test_a_failed_run_keeps_its_last_good_state(tmp_h5):
+    """A fixed dt far beyond the CFL limit: the run stops (by its CFL check or, first, a
+    blow-up: either is a failure; tests/test_stability.py pins the CFL message) and the
+    file keeps the last good state."""
     scene = scenes.build("dam-break", dx=0.0146)
     scene.velocity_scale = 0.1  # get past the up-front check: the run itself must catch it
     cfg = Config(dt=8e-3, adaptive_dt=False, t_end=0.5, output_every=0.04, schemes=Schemes.parse("MPS-HS-HL-ECS-GC-DS"))

@@ -113,9 +113,11 @@ def test_perturbed_hydrostatic_tank_settles():
 
 def test_dt_beyond_the_cfl_limit_is_rejected_up_front():
     scene = scenes.build("dam-break", dx=0.0292)
-    limit = 0.5 * scene.l0 / scene.velocity_scale  # courant_max dx / (2 sqrt(g H0))
+    # courant_max dx / (2 sqrt(g H0)): the front's shallow-water speed bound, worked from
+    # the scene's column height (not read back from scene.velocity_scale, which it pins)
+    limit = 0.5 * scene.l0 / (2 * math.sqrt(scene.g * scene.info["column_height"]))
     with pytest.raises(ConfigError, match="CFL limit") as err:
-        simulate(scene, Config(dt=2 * limit, adaptive_dt=False, t_end=0.1, output_every=0.05), progress=False)
+        simulate(scene, Config(dt=1.2 * limit, adaptive_dt=False, t_end=0.1, output_every=0.05), progress=False)
     assert err.value.field == "dt"
     assert f"{limit:.3g}" in str(err.value)
 

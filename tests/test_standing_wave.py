@@ -42,16 +42,27 @@ def metrics(run_file):
     return report.report(run_file)
 
 
+# Measured on this fixture (dx 0.025 m, 20 rows over the depth, 2 periods, default preset,
+# 2026-12-20): rms_error_3T 0.259 a, frequency ratio 1.016, amplitude ratio 0.76,
+# energy_retention_profile 0.47 (the coarse wave is damped to ~0.7 of its amplitude).
+
+
 def test_centre_elevation_follows_theory(metrics):
-    # At 20 particles over the depth the wave is damped: measured rms error 0.31 a over
-    # 2 periods at dx = 0.02 m. Bound: 0.5 a (a run that lost the wave entirely, or
-    # went out of phase, gives ~0.7 a).
-    assert metrics["rms_error_3T"] < 0.5
+    # Bound 0.35 a: a wave of half the amplitude exactly in phase already gives
+    # 0.5 a / sqrt(2) = 0.354 a; one that lost the wave or went out of phase ~0.7 a.
+    assert metrics["rms_error_3T"] < 0.35
 
 
-def test_wave_energy_is_neither_created_nor_lost_entirely(metrics):
-    # Two-sided: measured 0.5 after 2 periods at dx = 0.02 m (settling-proof form).
-    assert 0.2 < metrics["energy_retention_profile"] < 1.05
+def test_wave_oscillates_at_the_theory_frequency(metrics):
+    # omega from the dispersion relation (docs/benchmarks.md 1.3); 3 % holds a g or depth
+    # error of 6 % out (omega ~ sqrt(g k tanh k d)); measured 1.6 % fast at this dx
+    assert metrics["fit_3T_frequency_ratio"] == pytest.approx(1.0, abs=0.03)
+
+
+def test_wave_amplitude_and_energy_are_damped_but_kept(metrics):
+    # two-sided: neither created (> 1) nor lost to the level of a badly over-damped step
+    assert 0.6 < metrics["amplitude_ratio"] < 0.95  # measured 0.76
+    assert 0.3 < metrics["energy_retention_profile"] < 0.7  # measured 0.47 (~ amplitude^2)
 
 
 def test_fit_leaves_less_than_the_raw_error(metrics):

@@ -35,8 +35,9 @@ def standing_wave(length: float = 1.0, depth: float = 0.5, amplitude: float = 0.
 
     Each lattice column ``x_i`` holds ``round(h(x_i)/dx)`` particles (volume-conserving).
     The resolution must represent the wave: ``depth >= MIN_ROWS dx`` and
-    ``amplitude >= dx`` (the initial surface is quantised to rows); else ``ValueError``
-    naming the field.
+    ``amplitude >= dx`` (the initial surface is quantised to rows) or ``amplitude = 0``
+    (a flat surface: the settling baseline of ``benchmarks/energy_budget.py``); else
+    ``ValueError`` naming the field.
     Gauges at the centre and at the left wall (both antinodes for m = 2) record the
     elevation above the still level ``V / L`` (V the particle volume ``N dx^2``).
     Theory: :class:`mpsjax.theory.StandingWave` (second-order initial-value solution).
@@ -48,7 +49,7 @@ def standing_wave(length: float = 1.0, depth: float = 0.5, amplitude: float = 0.
     if depth < MIN_ROWS * dx * (1 - 1e-9):
         raise ValueError(f"invalid dx: the depth {depth} m holds {depth / dx:.3g} particle rows at dx = {dx} m, "
                          f"needs >= {MIN_ROWS} (dx <= {depth / MIN_ROWS:g} m)")
-    if amplitude < dx * (1 - 1e-9):
+    if 0 < amplitude < dx * (1 - 1e-9):
         raise ValueError(f"invalid amplitude: {amplitude} m is below the particle spacing dx = {dx} m; the initial "
                          f"surface is quantised to whole rows, so the amplitude needs >= dx (or a smaller dx)")
     wave = StandingWave(length=length, depth=depth, amplitude=amplitude, mode=mode, g=g)

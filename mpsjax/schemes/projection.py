@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import equinox as eqx
 import jax.numpy as jnp
-from jaxtyping import Array, Bool, Float, Int
+from jaxtyping import Array, Bool, Float
 
 from .. import operators, pressure
 
@@ -49,9 +49,8 @@ class ProjectionOperator(eqx.Module):
     """``A = D M D^T / (kappa n0)^2 + shift I`` on the PPE unknowns, identity elsewhere.
 
     Attributes:
-        j: neighbour index per slot (n, m).
+        pairs: the pair geometry at ``r*``.
         coefficient: ``c_ij = w'/r`` on the slots within ``re_pnd`` (0 elsewhere), 1/m^2.
-        dx: ``r_ij = r_j - r_i`` (n, m, 2).
         moves: particles the pressure moves (fluid).
         unknown: rows that are PPE unknowns (p = 0 on the others).
         scale: ``1 / (kappa n0)``.
@@ -62,9 +61,8 @@ class ProjectionOperator(eqx.Module):
         diagonal: the exact diagonal of the operator (Jacobi).
     """
 
-    j: Int[Array, "n m"]
+    pairs: operators.Pairs
     coefficient: Float[Array, "n m"]
-    dx: Float[Array, "n m 2"]
     moves: Bool[Array, " n"]
     unknown: Bool[Array, " n"]
     scale: float = eqx.field(static=True)
@@ -74,16 +72,14 @@ class ProjectionOperator(eqx.Module):
     diagonal: Float[Array, " n"]
 
     def divergence(self, velocity: Float[Array, "n 2"]) -> Float[Array, " n"]:
-        """``(D u)_i = sum_j c_ij r_ij . (u_j - u_i)`` (compression positive)."""
-        du = velocity[self.j] - velocity[:, None, :]
-        return jnp.sum(self.coefficient * jnp.sum(self.dx * du, axis=-1), axis=1)
+        """``(D u)_i = sum_j c_ij r_ij . (u_j - u_i)``, the HS rate of the PND (compression positive)."""
+        return operators.density_rate(self.pairs, velocity, self.coefficient)
 
     def gradient(self, p: Float[Array, " n"]) -> Float[Array, "n 2"]:
         """``G p = (D^T p) / (kappa n0)`` on the particles that move (0 on the others);
         ``p`` is taken as 0 off the unknowns."""
         q = jnp.where(self.unknown, p, 0.0)
-        pair = self.coefficient * (q[:, None] + q[self.j])
-        grad = -self.scale * jnp.sum(pair[..., None] * self.dx, axis=1)
+        grad = operators.variational_gradient(self.pairs, q, self.coefficient, 1.0 / self.scale)
         return jnp.where(self.moves[:, None], grad, 0.0)
 
     def exact(self, p: Float[Array, " n"]) -> Float[Array, " n"]:
@@ -124,7 +120,7 @@ def assemble(
     laplacian = pressure.assemble(pairs.j, laplacian_coefficient, unknown, 0.0)
     stabilisation = jnp.asarray(stabilisation, coefficient.dtype)
     return ProjectionOperator(
-        j=pairs.j, coefficient=coefficient, dx=pairs.dx, moves=moves, unknown=unknown, scale=scale,
+        pairs=pairs, coefficient=coefficient, moves=moves, unknown=unknown, scale=scale,
         laplacian=laplacian, stabilisation=stabilisation, shift=jnp.asarray(shift, coefficient.dtype),
         diagonal=jnp.where(unknown, (1 - stabilisation) * scale**2 * coupled + stabilisation * laplacian.diagonal
                            + shift, 1.0),

@@ -57,7 +57,7 @@ def test_operator_is_symmetric_with_its_diagonal(disordered_tank, stabilisation)
 
 
 def test_gradient_is_minus_the_adjoint_of_the_divergence(disordered_tank):
-    """<p, D u> = -(kappa n0) <G p, M u> for any p on the unknowns and u: the identity
+    """<p, D u> = (kappa n0) <G p, M u> for any p on the unknowns and u: the identity
     the energy argument rests on (G = D^T / (kappa n0), up to the sign convention of D)."""
     build, velocity, fluid = disordered_tank
     op = build(0.0)
@@ -98,3 +98,24 @@ def test_stabilised_projection_still_only_removes_energy(disordered_tank):
     expected = -float((1 - 2 * 0.05) * jnp.vdot(p, op.exact(p)) + 2 * 0.05 * jnp.vdot(p, jnp.where(op.unknown, op.laplacian(p), 0.0)))
     assert change < 0
     np.testing.assert_allclose(change, expected, rtol=1e-7)
+
+
+def test_ec_holds_a_tank_at_rest_at_hydrostatic_pressure():
+    """The EC step end to end (source, offset defect, variational gradient): 20 steps of a
+    tank at rest (dx 0.04 m, fill depth H = 0.48 m, the continuum convention of
+    docs/benchmarks.md 4.2). Measured (2026-12-20): p / (rho g (H - y)) over the lower half
+    0.996 on average, 0.93-1.06 per particle, speed 3e-3 m/s. A source off by kappa (1.86
+    for Wendland at 2.1 l0), a dropped p^k offset or a gradient over n0 instead of kappa n0
+    is off by tens of per cent; bounds 2 % on the mean, 15 % per particle, 0.01 m/s."""
+    scene = mpsjax.scenes.build("hydrostatic", dx=0.04)
+    config = mpsjax.Config(dt=2e-3, adaptive_dt=False, t_end=0.04, output_every=0.04,
+                           schemes=mpsjax.Schemes.parse("EC"))
+    run = mpsjax.simulate(scene, config, progress=False)
+    fluid = scene.kind == FLUID
+    depth = scene.position[fluid, 1].max() + scene.l0 / 2
+    y = np.asarray(run.state.position[:, 1])
+    lower = fluid & (scene.position[:, 1] < depth / 2)
+    ratio = np.asarray(run.state.pressure)[lower] / (scene.rho * scene.g * (depth - y[lower]))
+    assert abs(ratio.mean() - 1) < 0.02
+    assert np.all(np.abs(ratio - 1) < 0.15)
+    assert np.abs(np.asarray(run.state.velocity)).max() < 0.01

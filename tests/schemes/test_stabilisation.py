@@ -23,13 +23,28 @@ def test_ds_moves_a_close_pair_apart_by_the_gap_share():
     np.testing.assert_allclose(np.asarray(shift), [[-s / n0 * 0.4 * l0, 0.0], [s / n0 * 0.4 * l0, 0.0]], rtol=1e-12)
 
 
+def test_ds_gap_uses_the_perpendicular_offset_after_the_correction():
+    """Pair direction e = x at r* (0.5 l0 apart); after the correction the neighbour sits at
+    (0.4, 0.3) l0: r_par 0.4 l0, r_perp 0.3 l0, gap sqrt(0.81 - 0.09) l0 - 0.4 l0 = 0.448528 l0
+    (worked by hand), applied along e."""
+    l0, s, n0 = 0.01, 0.5, 6.5
+    pr, _, kind = pair(0.5 * l0)
+    corrected = jnp.asarray([[0.0, 0.0], [0.4 * l0, 0.3 * l0]])
+    shift = np.asarray(stabilisation.ds_displacement(pr, corrected, kind, s, 0.9 * l0, n0))
+    gap = (np.sqrt(0.72) - 0.4) * l0
+    np.testing.assert_allclose(shift[0], [-s / n0 * gap, 0.0], rtol=1e-12, atol=1e-15)
+    assert abs(gap / l0 - 0.448528) < 1e-6
+
+
 def test_ds_leaves_pairs_beyond_the_threshold_and_walls_alone():
     l0 = 0.01
     pr, position, kind = pair(0.95 * l0)
     assert np.all(np.asarray(stabilisation.ds_displacement(pr, position, kind, 0.5, 0.9 * l0, 6.5)) == 0.0)
     pr, position, kind = pair(0.5 * l0, kind_j=WALL)
     shift = np.asarray(stabilisation.ds_displacement(pr, position, kind, 0.5, 0.9 * l0, 6.5))
-    assert shift[0, 0] < 0 and np.all(shift[1] == 0.0)  # only the fluid particle moves
+    # only the fluid particle moves, by the whole gap share (0.9 - 0.5) l0 s/n0
+    np.testing.assert_allclose(shift[0], [-0.5 / 6.5 * 0.4 * l0, 0.0], rtol=1e-12)
+    assert np.all(shift[1] == 0.0)
 
 
 def test_ds_contact_removes_the_approach_velocity_only():
