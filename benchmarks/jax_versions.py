@@ -30,7 +30,7 @@ off the YNNPACK reduction fusions that jax 0.11's XLA:CPU emits), then runs each
 once more under two other XLA settings (one intra-op thread; the old non-thunk runtime) and
 writes ``benchmarks/results/jax_versions.json``.
 
-Finding (docs/jax-versions.md): the slowdown is jax's, not Python's (Python 3.12 + jax
+Finding (docs/development.md, "jax versions"): the slowdown is jax's, not Python's (Python 3.12 + jax
 0.10.1 runs as fast as 3.11 + 0.10.1), and it comes from XLA:CPU's YNNPACK fusions: jax 0.11
 turns ``reduce_sum`` over the neighbour axis into ``__ynn_fusion`` custom fusions, which
 materialise the gathered (N*45) neighbour arrays instead of fusing the gather into the loop.
@@ -369,7 +369,7 @@ def main(argv=None) -> None:
         result = compare(args)
         out = args.out or RESULT
         out.parent.mkdir(parents=True, exist_ok=True)
-        if out.exists():  # keep the hand-run solver-step check (docs/jax-versions.md)
+        if out.exists():  # keep the hand-run solver-step check (docs/development.md, "jax versions")
             old = json.loads(out.read_text())
             if "solver_step_check" in old:
                 result["solver_step_check"] = old["solver_step_check"]

@@ -7,7 +7,8 @@ and therefore the program's own choice::
     import jax
     jax.config.update("jax_enable_x64", True)   # before any array is made
 
-(the ``mpsjax`` command does this itself). Without it, ``Config(dtype="float32")`` runs
+or :func:`mpsjax.configure_jax`, which also sets the CPU flag recommended for jax >= 0.11
+(the ``mpsjax`` command calls it). Without it, ``Config(dtype="float32")`` runs
 (clock in float32 too) and a float64 config raises :class:`ConfigError` naming the fix.
 docs/numerics.md ("Precision") says where float32 is measured to be enough.
 """
@@ -21,10 +22,11 @@ from .simulation import Run, SimulationError, simulate
 from .step import Model, State, StepInfo
 from .rollouts import Rollout, Trajectory, ensemble, rollout, stack_params
 from .calibration import Calibration, calibrate
+from .runtime import configure_jax
 
 __all__ = [
     "Calibration", "Config", "ConfigError", "Gauge", "Model", "PRESETS", "Params", "PressureProbe",
     "Rollout", "Run", "Scene", "Schemes", "SimulationError", "State", "StepInfo", "Trajectory",
-    "calibrate", "ensemble", "kernels", "lattice", "operators", "rollout", "scenes", "simulate",
+    "calibrate", "configure_jax", "ensemble", "kernels", "lattice", "operators", "rollout", "scenes", "simulate",
     "stack_params", "tank", "theory",
 ]

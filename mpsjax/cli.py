@@ -236,13 +236,12 @@ def main(argv: list[str] | None = None) -> int:
               "  plot FILE.h5 --out FIG.png\n"
               "  xdmf FILE.h5 [-o FILE.xdmf]   ParaView sidecar (mpsjax run writes one)")
         return 0 if argv and argv[0] in ("-h", "--help") else 2
-    import jax
-
     from .io import RunFileError
+    from .runtime import configure_jax
 
-    # The command owns its process, so it takes JAX's 64-bit mode (the float64 default
-    # and the float64 clock need it); the library itself never sets it (mpsjax/__init__).
-    jax.config.update("jax_enable_x64", True)
+    # The command owns its process, so it takes mpsjax's JAX settings (64-bit mode for the
+    # float64 default; the jax >= 0.11 CPU flag); the library never sets them by itself.
+    configure_jax()
     try:
         return COMMANDS[argv[0]](argv[1:])
     except RunFileError as exc:  # a file given on the command line is not a usable run file

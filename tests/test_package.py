@@ -62,3 +62,19 @@ def test_function_and_module_names_do_not_hide_each_other():
     assert mpsjax.simulate is simulation.simulate
     assert mpsjax.rollout is rollouts.rollout
     assert callable(mpsjax.calibration.standing_wave_error)
+
+
+def test_configure_jax_adds_the_cpu_flag_only_for_jax_0_11_and_keeps_the_users():
+    from mpsjax.runtime import YNN_FLAG, recommended_xla_flags
+
+    assert recommended_xla_flags("0.10.1") == []  # XLA aborts on flags it does not know
+    assert recommended_xla_flags("0.11.2") == [YNN_FLAG] == recommended_xla_flags("0.12.0.dev20270101")
+    r = _python("""
+        import os
+        os.environ["XLA_FLAGS"] = "--xla_cpu_experimental_ynn_fusion_type=reduce"
+        import jax, mpsjax
+        mpsjax.configure_jax()
+        print(jax.config.jax_enable_x64, os.environ["XLA_FLAGS"])
+    """)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["True", "--xla_cpu_experimental_ynn_fusion_type=reduce"]
