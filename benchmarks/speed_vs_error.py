@@ -142,6 +142,7 @@ def collect(preset: str, dx: float, t_end: float, path: str) -> dict:
         "rms_error_3T": m["rms_error_3T"], "rms_window_complete": m["t_end"] >= 3 * PERIOD - 1e-9,
         "energy_retention": m["energy_retention"], "energy_retention_profile": m["energy_retention_profile"],
         "amplitude_ratio": m["amplitude_ratio"], "settling_over_l0": m["settling_over_l0"],
+        "fit_decay_rate": m.get("fit_3T_decay_rate"),
     })
     return row
 
