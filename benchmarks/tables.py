@@ -64,20 +64,54 @@ def convergence(case: str) -> str:
     return "\n".join(lines)
 
 
+def solver_settings(dx: float) -> str:
+    """One row per (preset, dt, cg_tol, dtype) of the standing wave at ``dx``."""
+    with open(os.path.join(RESULTS, "solver_settings.json")) as f:
+        data = json.load(f)
+    rows = sorted((r for r in data["runs"] if abs(r["dx"] - dx) < 1e-12),
+                  key=lambda r: (r["preset"], r["dtype"], -r["cg_tol"], r["dt"]))
+    if not rows:
+        return "(no runs)"
+    head = ["preset", "dt (s)", "cg_tol", "dtype", "rms_error_3T", "decay (1/s)", "E_w kept", "settling / l0",
+            "CG mean", "wall (s)", "particle-steps/s", "seed-equivalent"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        cells = [r["preset"], f"{r['dt']:g}", f"{r['cg_tol']:g}", r["dtype"]]
+        if r.get("returncode"):
+            cells += [f"failed: {r.get('error', '')}"] + ["-"] * (len(head) - 5)
+        else:
+            cells += [_number(r.get(k)) for k in ("rms_error_3T", "fit_decay_rate", "energy_retention_profile",
+                                                   "settling_over_l0", "cg_iterations_mean", "wall_time_s",
+                                                   "particle_steps_per_second", "seed_equivalent_speed")]
+        lines.append("| " + " | ".join(cells) + " |")
+    dates = sorted({r.get("date", "") for r in rows})
+    cpus = sorted({r.get("cpu", "") for r in rows})
+    steal = [r["cpu_steal"] for r in rows if r.get("cpu_steal") is not None]
+    lines.append("")
+    lines.append(f"({', '.join(cpus)}, {', '.join(dates)}, steal {min(steal):.0%}-{max(steal):.0%}; t_end "
+                 f"{rows[0]['t_end']:g} s; `python benchmarks/solver_settings.py --dx {dx:g}`)" if steal else
+                 f"({', '.join(cpus)}, {', '.join(dates)}; `python benchmarks/solver_settings.py --dx {dx:g}`)")
+    return "\n".join(lines)
+
+
 TABLES = {
     "convergence-standing-wave": lambda: convergence("standing-wave"),
     "convergence-elliptic-drop": lambda: convergence("elliptic-drop"),
     "convergence-hydrostatic": lambda: convergence("hydrostatic"),
+    "solver-settings-dx0.02": lambda: solver_settings(0.02),
+    "solver-settings-dx0.01": lambda: solver_settings(0.01),
 }
-DOCS = [os.path.join(ROOT, "docs", name) for name in ("numerics.md",)]
+DOCS = [os.path.join(ROOT, "docs", name) for name in ("numerics.md", "benchmarks.md")]
 
 
 def render(text: str) -> str:
     def block(match):
         name = match.group(1)
+        if name not in TABLES:  # e.g. the marker syntax quoted in prose
+            return match.group(0)
         return f"<!-- table:{name} -->\n{TABLES[name]()}\n<!-- /table:{name} -->"
 
-    return re.sub(r"<!-- table:([\w-]+) -->.*?<!-- /table:\1 -->", block, text, flags=re.S)
+    return re.sub(r"<!-- table:([\w.-]+) -->.*?<!-- /table:\1 -->", block, text, flags=re.S)
 
 
 def main(argv=None) -> int:

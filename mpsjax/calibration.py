@@ -1,6 +1,9 @@
-"""Gradient calibration of scheme coefficients against theory (optax).
+"""Gradient calibration of scheme coefficients against a loss of the trajectory (optax).
 
-The loss of the standing wave is the RMS error of the centre elevation against the
+The loss is any ``loss(trajectory) -> scalar`` of a :class:`~mpsjax.Trajectory` (its
+per-step ``info.time``, ``info.gauges``, ``info.kinetic`` ..., its final ``state``), or
+a built-in one by name (:data:`LOSSES`), made for the rollout being calibrated. The
+built-in loss of the standing wave is the RMS error of the centre elevation against the
 second-order theory over a horizon, in units of the amplitude:
 
 ``L(theta) = sqrt( mean_k (eta_c(t_k; theta) - eta_th(t_k))^2 ) / a``,
@@ -52,6 +55,42 @@ def standing_wave_error(roll: Rollout, scene: Scene) -> Callable[[Trajectory], j
     return error
 
 
+def solitary_crest_error(roll: Rollout, scene: Scene, gauge: str | None = None) -> Callable[[Trajectory], jax.Array]:
+    """``trajectory -> (max_t eta(x_g) - H_K(x_g)) / H``: the crest height at a gauge
+    against Keulegan's (1948) laminar decay from the target height ``H`` at the 1 m gauge
+    (:func:`mpsjax.theory.keulegan_ratio`); ``gauge`` defaults to the farthest gauge the
+    crest reaches within the rollout (``x <= c t_end``). The maximum over the steps makes
+    the loss piecewise smooth: its gradient is that of the crest's step."""
+    from .theory import keulegan_ratio
+
+    if scene.name != "solitary-wave":
+        raise ConfigError("loss", f"the crest loss is defined for the solitary wave, not {scene.name!r}")
+    info = scene.info
+    h, H, c = info["depth"], info["height"], info["celerity"]
+    reached = [x for x in info["gauges"] if x <= c * float(roll.times[-1]) - 3.0 * h]
+    if gauge is None:
+        if not reached:
+            raise ConfigError("horizon", f"the crest reaches no gauge in {float(roll.times[-1]):.3g} s")
+        gauge = f"height_x{reached[-1]:.3f}"
+    x = float(gauge.split("_x")[1])
+    target = H * float(keulegan_ratio(H / h, max(x - 1.0, 0.0), h, g=scene.g))
+
+    def error(trajectory: Trajectory) -> jax.Array:
+        crest = jnp.max(roll.gauge(trajectory, gauge)) - h
+        return (crest - target) / H
+
+    return error
+
+
+LOSSES: dict[str, Callable[[Rollout, Scene], Callable[[Trajectory], jax.Array]]] = {
+    "standing-wave-rms": standing_wave_error,
+    "solitary-crest": solitary_crest_error,
+}
+"""Built-in losses by name: each makes ``trajectory -> scalar`` for a rollout and scene."""
+
+DEFAULT_LOSS = {"standing-wave": "standing-wave-rms", "solitary-wave": "solitary-crest"}
+
+
 def wave_energy_retention(trajectory: Trajectory, scene: Scene, dt: float) -> float:
     """``E_w / E_w(0)`` averaged over the last period, ``E_w = E_k + E_p - E_p,still``
     (as ``energy_retention`` of :func:`mpsjax.report.standing_wave`)."""
@@ -84,6 +123,7 @@ def calibrate(
     config: Config,
     names: tuple[str, ...] = ("ds_strength",),
     *,
+    loss: str | Callable[[Trajectory], jax.Array] | None = None,
     params: Params | None = None,
     horizon: float,
     iters: int = 20,
@@ -93,18 +133,21 @@ def calibrate(
     capacity: int | None = None,
     log: Callable[[str], None] | None = print,
 ) -> Calibration:
-    """Minimise the standing-wave error over ``horizon`` seconds in the coefficients
-    ``names`` with Adam (``learning_rate`` in log space: 0.05 is a 5 % step).
+    """Minimise ``loss`` over ``horizon`` seconds in the coefficients ``names`` with Adam
+    (``learning_rate`` in log space: 0.05 is a 5 % step).
 
-    The rollout uses ``config.dt`` as a fixed step. The calibrated coefficients are
-    those of the lowest loss seen (``loss_history[k]`` is the loss of the coefficients
-    before the ``k``-th update). After the last iteration both the
-    initial and the calibrated coefficients are run (forward only) to
-    ``validate_horizon`` (default ``3 horizon``) and their errors and energy retention
-    are reported in ``validation``.
+    ``loss``: a user's ``trajectory -> scalar`` (it must be traceable: ``jax.numpy``
+    only), the name of a built-in (:data:`LOSSES`), or ``None`` for the scene's own
+    (the standing wave's RMS error, the solitary wave's crest against Keulegan). The
+    rollout uses ``config.dt`` as a fixed step. The calibrated coefficients are those of
+    the lowest loss seen (``loss_history[k]`` is the loss of the coefficients before
+    the ``k``-th update). After the last iteration both the initial and the calibrated
+    coefficients are run (forward only) to ``validate_horizon`` (default ``3 horizon``)
+    and reported in ``validation``: their loss there (a built-in loss is made anew for
+    the longer rollout) and, for the standing wave, the error and the energy retention.
 
     Raises:
-        ConfigError: an unknown name, or a non-positive coefficient to calibrate.
+        ConfigError: an unknown name or loss, or a non-positive coefficient to calibrate.
         SimulationError: a rollout failed (NaN, CFL, overflow ...) during calibration.
     """
     params = params or Params()
@@ -118,17 +161,17 @@ def calibrate(
     if not iters >= 1:
         raise ConfigError("iters", f"must be >= 1, got {iters}")
     roll = Rollout.build(scene, config, horizon=horizon, capacity=capacity, checkpoint=checkpoint)
-    error = standing_wave_error(roll, scene)
+    error = make_loss(loss, roll, scene)
     base = params.to_dict()
 
     def with_theta(theta: dict) -> Params:
         return Params(**{**base, **{n: jnp.exp(theta[n]) for n in names}})
 
-    def loss(theta):
+    def objective(theta):
         trajectory = roll(with_theta(theta))
         return error(trajectory), trajectory.failed | trajectory.overflow
 
-    value_and_grad = jax.jit(jax.value_and_grad(loss, has_aux=True))
+    value_and_grad = jax.jit(jax.value_and_grad(objective, has_aux=True))
     theta = {n: jnp.asarray(math.log(float(getattr(params, n)))) for n in names}
     optimiser = optax.adam(learning_rate)
     opt_state = optimiser.init(theta)
@@ -151,32 +194,53 @@ def calibrate(
                          params={n: float(getattr(best_params, n)) for n in names}, loss_history=losses,
                          gradient_history=grads_log, horizon=horizon)
     result.validation = validate(scene, config, params, best_params, horizon, validate_horizon or 3 * horizon,
-                                 capacity)
+                                 capacity, loss)
     if log:
         v = result.validation
-        log(f"validation to {v['horizon']:.3g} s: error {v['initial']['error']:.4f} -> {v['calibrated']['error']:.4f}, "
-            f"energy retention {v['initial']['energy_retention']:.4f} -> {v['calibrated']['energy_retention']:.4f}")
+        line = f"validation to {v['horizon']:.3g} s: loss {v['initial']['loss']:.4f} -> {v['calibrated']['loss']:.4f}"
+        if "energy_retention" in v["initial"]:
+            line += (f", energy retention {v['initial']['energy_retention']:.4f} -> "
+                     f"{v['calibrated']['energy_retention']:.4f}")
+        log(line)
     return result
 
 
+def make_loss(loss, roll: Rollout, scene: Scene) -> Callable[[Trajectory], jax.Array]:
+    """The ``trajectory -> scalar`` of ``loss`` (a callable, a :data:`LOSSES` name, or
+    ``None``: the scene's default) for ``roll``."""
+    if callable(loss):
+        return loss
+    name = DEFAULT_LOSS.get(scene.name) if loss is None else loss
+    if name not in LOSSES:
+        raise ConfigError("loss", f"{loss!r} is not a built-in loss {sorted(LOSSES)}; scene {scene.name!r} has "
+                                  f"{'no default: pass a loss(trajectory) function' if loss is None else 'none'}")
+    return LOSSES[name](roll, scene)
+
+
 def validate(scene: Scene, config: Config, initial: Params, calibrated: Params, train_horizon: float,
-             horizon: float, capacity: int | None = None) -> dict:
-    """Error and energy retention of both coefficient sets on the training horizon and
-    on a longer one (forward only, one compiled rollout for both sets via ``vmap``)."""
+             horizon: float, capacity: int | None = None, loss=None) -> dict:
+    """The loss of both coefficient sets on a longer horizon and, for the standing wave,
+    the error on the training horizon and the energy retention (forward only, one
+    compiled rollout for both sets via ``vmap``)."""
     from .rollouts import ensemble, stack_params
 
     roll = Rollout.build(scene, config, horizon=horizon, capacity=capacity, checkpoint=None)
     trajectories = jax.jit(lambda p: ensemble(roll, p))(stack_params([initial, calibrated]))
     trajectories.check()
+    error = make_loss(loss, roll, scene)
+    out = {"horizon": horizon, "train_horizon": train_horizon}
+    for i, key in enumerate(("initial", "calibrated")):
+        out[key] = {"loss": float(error(jax.tree_util.tree_map(lambda x: x[i], trajectories)))}
+    if scene.name != "standing-wave":
+        return out
     theory = _standing_wave(scene).elevation(0.5 * scene.info["length"], roll.times)
     centre = np.asarray(roll.gauge(trajectories, f"elevation_x{0.5 * scene.info['length']:.3f}"))
     a = scene.info["amplitude"]
     train = roll.times <= train_horizon + 1e-12
-    out = {"horizon": horizon, "train_horizon": train_horizon}
     for i, key in enumerate(("initial", "calibrated")):
         err = centre[i] - theory
         one = jax.tree_util.tree_map(lambda x: x[i], trajectories)
-        out[key] = {"error": float(np.sqrt(np.mean(err**2)) / a),
-                    "error_train_horizon": float(np.sqrt(np.mean(err[train] ** 2)) / a),
-                    "energy_retention": wave_energy_retention(one, scene, roll.dt)}
+        out[key].update(error=float(np.sqrt(np.mean(err**2)) / a),
+                        error_train_horizon=float(np.sqrt(np.mean(err[train] ** 2)) / a),
+                        energy_retention=wave_energy_retention(one, scene, roll.dt))
     return out

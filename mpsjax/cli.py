@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import itertools
 import json
+import os
 import sys
 
 DEFAULT_SCHEMES = "MPS-HS-HL-ECS-GC-DS"
@@ -34,6 +36,9 @@ def _solver_options(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--output-every", type=float, default=None, help="frame interval, s (default: the scene's)")
     g.add_argument("--dt", type=float, default=None, help="maximum time step, s (default: the scene's)")
     g.add_argument("--fixed-dt", action="store_true", help="do not adapt dt to the CFL condition")
+    g.add_argument("--seed-settings", action="store_true",
+                   help="the seed study's dt, CG tolerance and precision where the scene records them "
+                        "(standing wave: dt 2.5e-4 dx/0.01 s, 1e-8, float64); explicit options still override")
     g.add_argument("--budget", action="store_true",
                    help="record the energy budget per mechanism (HDF5 group budget/)")
     for f in dataclasses.fields(Config):
@@ -67,6 +72,8 @@ def build_config(args, scene):
                  collision=False if args.no_collision else None, clamp_negative=False if args.no_clamp else None)
     schemes = Schemes.parse(args.schemes, hl_form=args.hl_form, **{k: v for k, v in given.items() if v is not None})
     values = {k: v for k, v in scene.defaults.items()}
+    if getattr(args, "seed_settings", False):
+        values.update(scene.info.get("seed_settings", {}))
     for key in ("t_end", "output_every", "dt"):
         if getattr(args, key) is not None:
             values[key] = getattr(args, key)
@@ -145,15 +152,21 @@ def run_from_args(args) -> int:
 
 def cmd_calibrate(argv: list[str]) -> int:
     from . import scenes
-    from .calibration import calibrate
+    from .calibration import DEFAULT_LOSS, LOSSES, calibrate
     from .config import PARAM_NAMES, ConfigError
     from .simulation import SimulationError
 
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("scene", nargs="?")
+    known, _ = pre.parse_known_args(argv)
     parser = argparse.ArgumentParser(
         prog="mpsjax calibrate",
-        description="Tune coefficients by gradient (Adam, log space) against the standing-wave theory; "
-                    "the rollout uses --dt as a fixed step.")
-    parser.add_argument("scene", choices=["standing-wave"], help="scene (the loss is defined for the standing wave)")
+        description="Tune coefficients by gradient (Adam, log space) against a built-in loss (the standing "
+                    "wave's error against theory, the solitary wave's crest against Keulegan); the rollout "
+                    "uses --dt as a fixed step.")
+    parser.add_argument("scene", choices=sorted(DEFAULT_LOSS), help="scene (each has a default loss)")
+    parser.add_argument("--loss", default=None, choices=sorted(LOSSES),
+                        help=f"built-in loss (default: the scene's, {DEFAULT_LOSS})")
     parser.add_argument("--param", action="append", choices=PARAM_NAMES, required=True,
                         help="a coefficient to calibrate (repeat for several)")
     parser.add_argument("--horizon", type=float, required=True, help="training horizon, s")
@@ -164,14 +177,15 @@ def cmd_calibrate(argv: list[str]) -> int:
     parser.add_argument("--checkpoint", type=int, default=1, help="steps per checkpoint (0: none; default 1)")
     parser.add_argument("--out", required=True, help="JSON result file")
     _solver_options(parser)
-    _scene_options(parser, "standing-wave")
+    if known.scene in scenes.SCENES:
+        _scene_options(parser, known.scene)
     args = parser.parse_args(argv)
     options = {k[len("scene_"):]: v for k, v in vars(args).items() if k.startswith("scene_")}
     try:
         scene = scenes.build(args.scene, **options)
         args.fixed_dt = True
         config, params = build_config(args, scene)
-        result = calibrate(scene, config, tuple(args.param), params=params, horizon=args.horizon,
+        result = calibrate(scene, config, tuple(args.param), loss=args.loss, params=params, horizon=args.horizon,
                            iters=args.iters, learning_rate=args.lr, validate_horizon=args.validate_horizon,
                            checkpoint=args.checkpoint or None)
     except (ConfigError, ValueError) as exc:
@@ -185,6 +199,92 @@ def cmd_calibrate(argv: list[str]) -> int:
                    **result.to_dict()}, f, indent=1)
     print(f"wrote {args.out}")
     return 0
+
+
+def _parse_vary(texts: list[str], scene: str) -> dict[str, list]:
+    """``NAME=V1,V2,...`` (repeatable) -> ``{name: [values]}``; scene options keep their type."""
+    from . import scenes
+    from .config import ConfigError
+
+    options = scenes.options(scene)
+    vary: dict[str, list] = {}
+    for text in texts:
+        name, sep, values = text.partition("=")
+        name = name.strip().replace("-", "_")
+        if not sep or not values.strip():
+            raise ConfigError("vary", f"expected NAME=V1,V2,..., got {text!r}")
+        kind = type(options[name].default) if name in options else float
+        try:
+            vary[name] = [kind(v) for v in values.split(",") if v.strip()]
+        except ValueError:
+            raise ConfigError("vary", f"{name}: values must be {kind.__name__}s, got {values!r}") from None
+    return vary
+
+
+def cmd_ensemble(argv: list[str]) -> int:
+    from . import report, scenes
+    from .config import ConfigError
+    from .ensembles import run_ensemble
+    from .simulation import SimulationError
+
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("scene", nargs="?")
+    known, _ = pre.parse_known_args(argv)
+    parser = argparse.ArgumentParser(
+        prog="mpsjax ensemble",
+        description="Run members that differ in Params fields or scene options, together (fixed dt, the "
+                    "members spread over the devices); one run file per member and ensemble.json.")
+    parser.add_argument("scene", choices=sorted(scenes.SCENES))
+    parser.add_argument("--vary", action="append", required=True, metavar="NAME=V1,V2,...",
+                        help="a Params field or scene option and its values (repeat: the Cartesian product)")
+    parser.add_argument("--devices", type=int, default=None, help="devices to use (default: all of jax.devices())")
+    parser.add_argument("--per-device", default="map", choices=["map", "vmap"],
+                        help="a device runs its members one after the other (map, default) or batched (vmap)")
+    parser.add_argument("--out", required=True, help="output folder (member_NNN.h5, ensemble.json)")
+    _solver_options(parser)
+    if known.scene in scenes.SCENES:
+        _scene_options(parser, known.scene)
+    args = parser.parse_args(argv)
+    import jax
+
+    options = {k[len("scene_"):]: v for k, v in vars(args).items() if k.startswith("scene_")}
+    try:
+        vary = _parse_vary(args.vary, args.scene)
+        fixed = {k: v for k, v in options.items() if k not in vary}
+        args.fixed_dt = True
+        config, params = build_config(args, scenes.build(args.scene, **fixed))
+        available = jax.devices()
+        if args.devices is not None and not 1 <= args.devices <= len(available):
+            raise ConfigError("devices", f"{args.devices} requested, {len(available)} available")
+        devices = available[:args.devices] if args.devices else available
+        print(f"mpsjax ensemble {args.scene}: {len(list(itertools.product(*vary.values())))} members "
+              f"on {len(devices)} {devices[0].platform} device(s), schemes {config.schemes.label}, "
+              f"dt = {config.dt} s (fixed), t_end = {config.t_end} s -> {args.out}/")
+        result = run_ensemble(args.scene, vary, config, params, fixed, args.out, devices, args.per_device)
+    except ConfigError as exc:
+        print(f"mpsjax ensemble: error: {exc}", file=sys.stderr)
+        return 2
+    except (SimulationError, ValueError) as exc:
+        print(f"mpsjax ensemble: stopped: {exc}", file=sys.stderr)
+        return 3
+    headline = HEADLINE.get(args.scene, ())
+    names = list(vary)
+    print(f"  wall {result['wall_time_s']:.1f} s (compile {result['compile_time_s']:.1f} s), "
+          f"{result['members_per_second']:.3g} members/s, {result['particle_steps_per_second']:.3g} particle-steps/s")
+    print("  " + "  ".join(["member"] + names + ["status", "cg_mean"] + list(headline)))
+    for row in result["members"]:
+        m = report.report(os.path.join(args.out, row["file"]))
+        cells = [f"{row['member']:6d}"] + [f"{row['values'][n]:g}" for n in names] + [
+            row["status"].split(":")[0], f"{m['cg_iterations_mean']:.1f}"] + [
+            f"{m[h]:.4g}" if m.get(h) is not None else "-" for h in headline]
+        print("  " + "  ".join(cells))
+    return 0 if all(r["status"] == "completed" for r in result["members"]) else 3
+
+
+HEADLINE = {"standing-wave": ("rms_error_3T", "fit_3T_decay_rate", "energy_retention_profile"),
+            "solitary-wave": ("decay_vs_keulegan", "celerity"),
+            "hydrostatic": ("pressure_profile_error_continuum_linf", "kinetic_energy_per_mass_max_late"),
+            "dam-break": ("front_speed_max", "energy_rise_max_over_available")}
 
 
 def cmd_report(argv: list[str]) -> int:
@@ -223,15 +323,16 @@ def cmd_xdmf(argv: list[str]) -> int:
     return xdmf.main(argv)
 
 
-COMMANDS = {"run": cmd_run, "calibrate": cmd_calibrate, "report": cmd_report, "plot": cmd_plot, "xdmf": cmd_xdmf}
+COMMANDS = {"run": cmd_run, "ensemble": cmd_ensemble, "calibrate": cmd_calibrate, "report": cmd_report, "plot": cmd_plot, "xdmf": cmd_xdmf}
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help") or argv[0] not in COMMANDS:
-        print("usage: mpsjax {run,calibrate,report,plot} ...\n"
+        print("usage: mpsjax {run,ensemble,calibrate,report,plot,xdmf} ...\n"
               "  run SCENE [options]   run a scene (mpsjax run SCENE --help for its options)\n"
-              "  calibrate standing-wave --param NAME --horizon T --iters N --out FILE.json\n"
+              "  ensemble SCENE --vary NAME=V1,V2 [--devices N] --out DIR   members together\n"
+              "  calibrate SCENE [--loss NAME] --param NAME --horizon T --iters N --out FILE.json\n"
               "  report FILE.h5 [--json] [--until T]\n"
               "  plot FILE.h5 --out FIG.png\n"
               "  xdmf FILE.h5 [-o FILE.xdmf]   ParaView sidecar (mpsjax run writes one)")

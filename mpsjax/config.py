@@ -328,7 +328,7 @@ class Config:
             and one more; the next shell (4 l0) needs 10 %. Every pair operator and CG
             product sweeps all slots, so fewer are faster: 1.25 against 1.5 (54 slots) made
             the 6,930-particle dam break 15-20 % faster (EPYC, 2026-12-17), with no
-            overflow through the impact. An overflow reallocates with 1.5x the slots.
+            overflow through the impact. An overflow reallocates (at least 1.15x the slots).
         dtype: ``"float64"`` or ``"float32"`` for the particle arrays.
         t_end: end time (s).
         output_every: interval of frames and of the HDF5 flushes (s).

@@ -12,7 +12,7 @@
   side of the scene's domain (free-space displacements are used, so wrapped cells only
   add candidates, never pairs).
 * Overflow is reported through ``did_buffer_overflow`` (sticky inside a scan): the
-  driver reallocates with 1.5x the capacity and redoes the chunk.
+  driver reallocates (at least 1.15x the capacity) and redoes the chunk.
 """
 
 from __future__ import annotations

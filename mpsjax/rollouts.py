@@ -166,10 +166,53 @@ def stack_params(members: list[Params]) -> Params:
     return jax.tree_util.tree_map(lambda *v: jnp.stack([jnp.asarray(x, float) for x in v]), *members)
 
 
-def ensemble(roll: Rollout, members: Params) -> Trajectory:
-    """Run every member of a stacked :class:`Params` ensemble in one vmapped call; all
-    members share the rollout's initial state and neighbour capacity."""
-    return jax.vmap(roll)(members)
+def ensemble(roll: Rollout, members: Params, devices=None, per_device: str = "map",
+             initial: State | None = None) -> Trajectory:
+    """Run every member of a stacked :class:`Params` ensemble (leading axis ``M``; all
+    members share the rollout's initial state and neighbour capacity).
+
+    Args:
+        roll: the rollout every member runs.
+        members: :func:`stack_params` of the members.
+        devices: the devices to spread the members over (``jax.devices()`` or a list of
+            them). ``None``: one ``jax.vmap`` on the default device, as before; one
+            device: its members run as ``per_device`` says. With ``D > 1`` devices, the member axis is split over a one-axis ``Mesh``
+            (``shard_map``; ``M`` must be a multiple of ``D``), each device running its
+            ``M / D`` members.
+        per_device: how a device runs its members: ``"map"`` (one after the other,
+            ``lax.map``: each member keeps its own ``cond`` for the neighbour rebuild and
+            its own CG iteration count) or ``"vmap"`` (batched: conds become selects and
+            CG runs to the slowest member; measured 2x slower on CPU, the better choice on
+            a GPU with members to fill it).
+        initial: a stacked :class:`State` per member to start from (default: the
+            rollout's initial state for all), e.g. the previous chunk's final states.
+
+    Inside ``jax.jit`` the result's arrays carry the member sharding; ``jax.device_get``
+    or any host read gathers them.
+    """
+    if per_device not in ("map", "vmap"):
+        raise ConfigError("per_device", f"must be 'map' or 'vmap', got {per_device!r}")
+    count = jax.tree_util.tree_leaves(members)[0].shape[0]
+    if initial is None:
+        initial = jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, (count,) + a.shape), roll.initial)
+    if per_device == "vmap":
+        run_members = jax.vmap(roll)
+    else:
+        def run_members(params, states):
+            return jax.lax.map(lambda member: roll(*member), (params, states))
+    devices = list(devices) if devices is not None else []
+    if not devices:
+        return jax.vmap(roll)(members, initial)
+    if len(devices) == 1:
+        return run_members(members, initial)
+    if count % len(devices):
+        raise ConfigError("members", f"{count} members do not split evenly over {len(devices)} devices")
+    from jax.sharding import Mesh, PartitionSpec
+
+    mesh = Mesh(np.asarray(devices), ("members",))
+    spec = PartitionSpec("members")
+    return jax.shard_map(run_members, mesh=mesh, in_specs=(spec, spec), out_specs=spec,
+                         check_vma=False)(members, initial)
 
 
 __all__ = ["Rollout", "Trajectory", "ensemble", "rollout", "stack_params"]

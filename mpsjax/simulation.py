@@ -4,7 +4,8 @@ One chunk is a ``lax.while_loop`` that advances to the next output time (the tim
 is split evenly so the chunk lands on it exactly, and never shrinks below half the
 stable step). Between chunks the host
 
-* reallocates the neighbour list with 1.5x capacity on overflow and **redoes the chunk
+* reallocates the neighbour list on overflow (the count at the chunk's start times
+  ``capacity_multiplier``, at least 1.15x the old capacity) and **redoes the chunk
   from its starting state** (the overflow flag is sticky: every later step used a
   truncated list);
 * stops with :class:`SimulationError` on a non-finite value, a particle leaving the
@@ -32,6 +33,9 @@ from . import io
 from .config import Config, ConfigError, Params
 from .scene import Scene
 from .step import Model, State, StepInfo
+
+GROWTH = 1.15
+"""Least growth of the neighbour capacity on an overflow (see :func:`simulate`)."""
 
 # status codes returned by a chunk
 OK, NONFINITE, OUT_OF_DOMAIN, CFL, DT_TOO_SMALL, CG_FAILED, OVERFLOW = range(7)
@@ -256,8 +260,10 @@ def simulate(
                 new_state, new_nbrs, records, count, status = compiled[key](*args)
                 status, count = int(status), int(count)
                 if status == OVERFLOW:
-                    grow = int(math.ceil(1.5 * nbrs.max_occupancy))
-                    nbrs = model.allocate(state, grow)
+                    # the count at the chunk's start times capacity_multiplier, and at least
+                    # 15 % more slots than before: every pair sum runs over all slots, so
+                    # the old 1.5x (45 -> 68 at dx 0.01 m, where 55 hold) cost ~20 % per step
+                    nbrs = model.allocate(state, int(math.ceil(GROWTH * nbrs.max_occupancy)))
                     stats["reallocations"] += 1
                     stats["capacity"] = int(nbrs.max_occupancy)
                     continue

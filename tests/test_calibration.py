@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from mpsjax import Config, ConfigError, calibrate, scenes
+from mpsjax import Config, ConfigError, Params, calibrate, scenes
 
 
 @pytest.mark.slow  # CI budget: see README *Tests*
@@ -34,3 +34,31 @@ def test_unknown_parameter_is_a_clear_error():
     scene = scenes.build("standing-wave", dx=0.05)
     with pytest.raises(ConfigError, match="param"):
         calibrate(scene, Config(dt=1.25e-3), ("ds_strenght",), horizon=0.01, iters=1)
+
+
+def test_a_user_loss_is_minimised():
+    """Any traceable ``loss(trajectory)``: here the kinetic energy after 20 steps of a
+    hydrostatic tank (dx 0.04 m) settling from a 0.1 l0 perturbation, against the
+    viscosity (more viscosity, less motion: d loss / d nu < 0). Adam in log space must
+    lower it (the first update moves nu by lr = 20 %)."""
+    scene = scenes.build("hydrostatic", dx=0.04, perturbation=0.1)
+    config = Config(dt=2e-3, adaptive_dt=False)
+
+    def kinetic_at_the_end(trajectory):
+        return trajectory.info.kinetic[-1]
+
+    result = calibrate(scene, config, ("viscosity",), loss=kinetic_at_the_end, params=Params(viscosity=1e-3),
+                       horizon=0.04, iters=3, learning_rate=0.2, checkpoint=None, log=None)
+    assert result.gradient_history[0]["viscosity"] < 0
+    assert min(result.loss_history[1:]) < result.loss_history[0]
+    assert result.params["viscosity"] > 1e-3
+    v = result.validation
+    assert v["calibrated"]["loss"] < v["initial"]["loss"] and "energy_retention" not in v["initial"]
+
+
+def test_a_loss_of_another_scene_or_none_is_a_clear_error():
+    with pytest.raises(ConfigError, match="solitary wave"):
+        calibrate(scenes.build("standing-wave", dx=0.05), Config(dt=1.25e-3), loss="solitary-crest",
+                  horizon=0.01, iters=1)
+    with pytest.raises(ConfigError, match="no default"):
+        calibrate(scenes.build("hydrostatic", dx=0.04), Config(dt=2e-3), ("viscosity",), horizon=0.01, iters=1)

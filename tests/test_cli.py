@@ -2,6 +2,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 ARGS = ["hydrostatic", "--dx", "0.04", "--width", "0.24", "--depth", "0.24", "--t-end", "0.04",
@@ -123,3 +124,55 @@ def test_resume_a_run_of_another_scene_is_one_line(tmp_path):
 ])
 def test_impossible_resolution_is_one_line(args, words, tmp_path):
     _one_line_error(mpsjax("run", *args, "--out", str(tmp_path / "x.h5")), *words)
+
+
+def test_ensemble_writes_a_run_file_per_member_and_the_summary(tmp_path):
+    """2 DS strengths x 2 amplitudes (a scene option: two groups of two): four ordinary run
+    files, each with its own values, that ``mpsjax report`` reads, and ensemble.json."""
+    import h5py
+
+    out = tmp_path / "ens"
+    r = mpsjax("ensemble", "standing-wave", "--dx", "0.05", "--vary", "ds_strength=0.2,0.5",
+               "--vary", "amplitude=0.05,0.1", "--dt", "1e-3", "--t-end", "0.1", "--output-every", "0.05",
+               "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    summary = json.loads((out / "ensemble.json").read_text())
+    assert [m["values"] for m in summary["members"]] == [
+        {"ds_strength": 0.2, "amplitude": 0.05}, {"ds_strength": 0.2, "amplitude": 0.1},
+        {"ds_strength": 0.5, "amplitude": 0.05}, {"ds_strength": 0.5, "amplitude": 0.1}]
+    assert summary["devices"]["count"] >= 1 and summary["members_per_second"] > 0
+    for m in summary["members"]:
+        path = str(out / m["file"])
+        with h5py.File(path) as f:
+            assert json.loads(f.attrs["params"])["ds_strength"] == m["values"]["ds_strength"]
+            assert json.loads(f.attrs["scene_options"])["amplitude"] == m["values"]["amplitude"]
+            assert f.attrs["status"] == "completed"
+            assert np.allclose(f["frames/time"][:], [0.0, 0.05, 0.1])  # a frame per output_every
+            assert f["energy/time"].shape[0] == 100  # every fixed step (dt 1e-3) recorded
+        rep = mpsjax("report", path, "--json")
+        assert rep.returncode == 0, rep.stderr
+        assert json.loads(rep.stdout)["steps"] == 100
+    assert "member" in r.stdout and "rms_error_3T" in r.stdout  # the summary table
+
+
+def test_ensemble_rejects_an_unknown_name_in_one_line(tmp_path):
+    _one_line_error(mpsjax("ensemble", "standing-wave", "--dx", "0.05", "--vary", "depthh=0.4,0.5",
+                           "--out", str(tmp_path / "e")), "invalid vary", "depthh")
+
+
+def test_seed_settings_restore_the_seed_study_step(tmp_path):
+    """The default standing-wave step is 4x the seed's (1e-3 dx/0.01 s, capped at 2e-3);
+    ``--seed-settings`` gives the seed's 2.5e-4 dx/0.01 s, and an explicit option still wins."""
+    import h5py
+
+    runs = {"default": [], "seed": ["--seed-settings"], "seed-tol": ["--seed-settings", "--cg-tol", "1e-6"]}
+    for name, extra in runs.items():
+        out = str(tmp_path / f"{name}.h5")
+        r = mpsjax("run", "standing-wave", "--dx", "0.05", "--t-end", "0.02", "--output-every", "0.01",
+                   "--no-progress", "--out", out, *extra)
+        assert r.returncode == 0, r.stderr
+        with h5py.File(out) as f:
+            runs[name] = json.loads(f.attrs["config"])
+    assert runs["default"]["dt"] == pytest.approx(2e-3)  # min(1e-3 * 5, 2e-3)
+    assert runs["seed"]["dt"] == pytest.approx(1.25e-3) and runs["seed"]["cg_tol"] == 1e-8
+    assert runs["seed-tol"]["cg_tol"] == 1e-6 and runs["seed-tol"]["dt"] == pytest.approx(1.25e-3)

@@ -107,3 +107,49 @@ def test_vmapped_ensemble_equals_members_run_alone(scene, config):
         np.testing.assert_allclose(np.asarray(together.state.position[i]), np.asarray(alone.state.position),
                                    rtol=0, atol=1e-12)  # same arithmetic per member (round-off)
         np.testing.assert_allclose(np.asarray(together.info.gauges[i]), np.asarray(alone.info.gauges), rtol=0, atol=1e-12)
+
+
+SHARDED = """
+import json, sys
+import jax
+import numpy as np
+import mpsjax
+from mpsjax import Config, Params, Rollout, Schemes, ensemble, scenes, stack_params
+
+mpsjax.configure_jax()
+assert len(jax.devices()) == 2, jax.devices()
+scene = scenes.build("standing-wave", dx=0.05)
+config = Config(schemes=Schemes.parse("MPS-HS-HL-ECS-GC-DS"), dt=1.25e-3, adaptive_dt=False)
+roll = Rollout.build(scene, config, 40, checkpoint=None)
+members = [Params(ds_strength=s) for s in (0.2, 0.5, 1.0, 2.0)]
+together = jax.jit(lambda p: ensemble(roll, p, devices=jax.devices()))(stack_params(members))
+shards = {str(s.device) for s in together.state.position.addressable_shards}
+out = {"shards": sorted(shards), "drift": [], "cg_equal": []}
+for i, p in enumerate(members):
+    alone = jax.jit(lambda q: roll(q))(p)
+    out["drift"].append(float(np.abs(np.asarray(together.state.position[i]) - np.asarray(alone.state.position)).max()
+                              / scene.l0))
+    out["cg_equal"].append(bool(np.array_equal(np.asarray(together.info.cg_iterations[i]),
+                                               np.asarray(alone.info.cg_iterations))))
+print(json.dumps(out))
+"""
+
+
+def test_sharded_ensemble_on_two_devices_equals_the_members_run_alone(tmp_path):
+    """4 members on 2 forced CPU devices (``--xla_force_host_platform_device_count=2``, a
+    fresh process: the device count is fixed at JAX's start): each device runs its two
+    members one after the other, so each member's arithmetic is its lone run's (same CG
+    iteration counts; positions to round-off, bound 1e-8 l0), and the result is spread
+    over both devices."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
+    r = subprocess.run([sys.executable, "-c", SHARDED], capture_output=True, text=True, timeout=900, env=env)
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert len(out["shards"]) == 2
+    assert max(out["drift"]) < 1e-8
+    assert all(out["cg_equal"])

@@ -11,6 +11,14 @@ from ..scene import Scene, tank
 from ..theory.standing_wave import StandingWave
 
 
+SEED_DT = 2.5e-4
+"""The seed study's time step at dx = 0.01 m (s), scaled with dx: ``--seed-settings``."""
+SETTINGS_DT = 1e-3
+"""The default time step at dx = 0.01 m (s), scaled with dx and capped at 2e-3 s: 4x the
+seed's, measured on the Pareto front of error against wall time
+(``benchmarks/solver_settings.py``, docs/benchmarks.md "solver_settings.py": at dx 0.02 m
+rms_error_3T 0.332 against 0.383 at the seed's dt, in a third of the wall time)."""
+
 MIN_ROWS = 10
 """Particle rows the depth must hold. The wall's and the free surface's kernel supports
 (re_lap = 3.1 l0 each) must leave interior rows with a full particle number density;
@@ -67,9 +75,10 @@ def standing_wave(length: float = 1.0, depth: float = 0.5, amplitude: float = 0.
         domain_lo=lo, domain_hi=hi, rho=rho, g=g,
         velocity_scale=3.0 * amplitude * wave.omega,
         options=dict(length=length, depth=depth, amplitude=amplitude, mode=mode, dx=dx, g=g, rho=rho),
-        defaults=dict(dt=min(2.5e-4 * dx / 0.01, 1e-3), t_end=10.0, output_every=0.02),
+        defaults=dict(dt=min(SETTINGS_DT * dx / 0.01, 2e-3), t_end=10.0, output_every=0.02),
         info=dict(length=length, depth=depth, amplitude=amplitude, mode=mode, still_level=still,
                   period=wave.period,
+                  seed_settings=dict(dt=SEED_DT * dx / 0.01, cg_tol=1e-8, dtype="float64"),
                   potential_still=flat_potential_energy(n_fluid, length, dx, rho, g)),
     )
     span = (still - 2 * amplitude - 4 * dx, still + 2 * amplitude + 4 * dx)
