@@ -69,16 +69,16 @@ def solver_settings(dx: float) -> str:
     with open(os.path.join(RESULTS, "solver_settings.json")) as f:
         data = json.load(f)
     rows = sorted((r for r in data["runs"] if abs(r["dx"] - dx) < 1e-12),
-                  key=lambda r: (r["preset"], r["dtype"], -r["cg_tol"], r["dt"]))
+                  key=lambda r: (r["preset"], r["t_end"], r["dtype"], -r["cg_tol"], r["dt"]))
     if not rows:
         return "(no runs)"
-    head = ["preset", "dt (s)", "cg_tol", "dtype", "rms_error_3T", "decay (1/s)", "E_w kept", "settling / l0",
+    head = ["preset", "t_end (s)", "dt (s)", "cg_tol", "dtype", "rms_error_3T", "decay (1/s)", "E_w kept", "settling / l0",
             "CG mean", "wall (s)", "particle-steps/s", "seed-equivalent"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
-        cells = [r["preset"], f"{r['dt']:g}", f"{r['cg_tol']:g}", r["dtype"]]
+        cells = [r["preset"], f"{r['t_end']:g}", f"{r['dt']:g}", f"{r['cg_tol']:g}", r["dtype"]]
         if r.get("returncode"):
-            cells += [f"failed: {r.get('error', '')}"] + ["-"] * (len(head) - 5)
+            cells += [f"failed: {r.get('error', '')}"] + ["-"] * (len(head) - 6)
         else:
             cells += [_number(r.get(k)) for k in ("rms_error_3T", "fit_decay_rate", "energy_retention_profile",
                                                    "settling_over_l0", "cg_iterations_mean", "wall_time_s",
@@ -88,9 +88,36 @@ def solver_settings(dx: float) -> str:
     cpus = sorted({r.get("cpu", "") for r in rows})
     steal = [r["cpu_steal"] for r in rows if r.get("cpu_steal") is not None]
     lines.append("")
-    lines.append(f"({', '.join(cpus)}, {', '.join(dates)}, steal {min(steal):.0%}-{max(steal):.0%}; t_end "
-                 f"{rows[0]['t_end']:g} s; `python benchmarks/solver_settings.py --dx {dx:g}`)" if steal else
+    lines.append(f"({', '.join(cpus)}, {', '.join(dates)}, steal {min(steal):.0%}-{max(steal):.0%}; "
+                 f"`python benchmarks/solver_settings.py --dx {dx:g}`)" if steal else
                  f"({', '.join(cpus)}, {', '.join(dates)}; `python benchmarks/solver_settings.py --dx {dx:g}`)")
+    return "\n".join(lines)
+
+
+def ensembles() -> str:
+    """Members per second by mode and dx (benchmarks/ensembles.py)."""
+    with open(os.path.join(RESULTS, "ensembles.json")) as f:
+        data = json.load(f)
+    rows = [r for r in data["runs"] if "members_per_second" in r]
+    dxs = sorted({r["dx"] for r in rows}, reverse=True)
+    modes = list(dict.fromkeys(r["mode"] for r in rows))
+    head = ["mode"] + [f"dx {dx:g}: members/s (x loop)" for dx in dxs] + [f"dx {dx:g}: compile (s)" for dx in dxs]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    by = {(r["mode"], r["dx"]): r for r in rows}
+    for mode in modes:
+        cells = []
+        for dx in dxs:
+            r, loop = by.get((mode, dx)), by.get(("loop", dx))
+            cells.append("-" if r is None else f"{r['members_per_second']:.3g}" + (
+                f" ({r['members_per_second'] / loop['members_per_second']:.2f})" if loop else ""))
+        cells += ["-" if by.get((mode, dx)) is None else f"{by[(mode, dx)]['compile_time_s']:.1f}" for dx in dxs]
+        lines.append(f"| {mode} | " + " | ".join(cells) + " |")
+    sizes = ", ".join(f"dx {dx:g}: {by[('loop', dx)]['members']} members x {by[('loop', dx)]['steps']} steps, "
+                      f"{by[('loop', dx)]['particles']} particles" for dx in dxs if ("loop", dx) in by)
+    steal = [r["cpu_steal"] for r in rows if r.get("cpu_steal") is not None]
+    lines.append("")
+    lines.append(f"({data['machine'].get('cpu', '?')}, {', '.join(sorted({r['date'] for r in rows}))}, steal "
+                 f"{min(steal):.0%}-{max(steal):.0%}; {sizes}; `python benchmarks/ensembles.py`)")
     return "\n".join(lines)
 
 
@@ -100,6 +127,7 @@ TABLES = {
     "convergence-hydrostatic": lambda: convergence("hydrostatic"),
     "solver-settings-dx0.02": lambda: solver_settings(0.02),
     "solver-settings-dx0.01": lambda: solver_settings(0.01),
+    "ensembles": ensembles,
 }
 DOCS = [os.path.join(ROOT, "docs", name) for name in ("numerics.md", "benchmarks.md")]
 
