@@ -64,6 +64,14 @@ def _scene_options(parser: argparse.ArgumentParser, scene: str) -> None:
                        help=f"(default {param.default})")
 
 
+def _given_scene(argv: list[str]) -> str | None:
+    """The scene named on the command line, read before the full parse so that its own
+    options can be added to the parser."""
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("scene", nargs="?")
+    return pre.parse_known_args(argv)[0].scene
+
+
 def build_config(args, scene):
     from .config import Config, Params, Schemes
 
@@ -91,17 +99,15 @@ def build_config(args, scene):
 def cmd_run(argv: list[str]) -> int:
     from . import scenes
 
-    pre = argparse.ArgumentParser(add_help=False)
-    pre.add_argument("scene", nargs="?")
-    known, _ = pre.parse_known_args(argv)
+    given = _given_scene(argv)
     parser = argparse.ArgumentParser(prog="mpsjax run", description="Run a scene and write HDF5.")
     parser.add_argument("scene", choices=sorted(scenes.SCENES), help="scene name")
     parser.add_argument("--out", default=None, help="HDF5 output file (default SCENE.h5)")
     parser.add_argument("--resume", default=None, help="continue a run from the last frame of this file")
     parser.add_argument("--no-progress", action="store_true")
     _solver_options(parser)
-    if known.scene in scenes.SCENES:
-        _scene_options(parser, known.scene)
+    if given in scenes.SCENES:
+        _scene_options(parser, given)
     args = parser.parse_args(argv)
     return run_from_args(args)
 
@@ -156,9 +162,7 @@ def cmd_calibrate(argv: list[str]) -> int:
     from .config import PARAM_NAMES, ConfigError
     from .simulation import SimulationError
 
-    pre = argparse.ArgumentParser(add_help=False)
-    pre.add_argument("scene", nargs="?")
-    known, _ = pre.parse_known_args(argv)
+    given = _given_scene(argv)
     parser = argparse.ArgumentParser(
         prog="mpsjax calibrate",
         description="Tune coefficients by gradient (Adam, log space) against a built-in loss (the standing "
@@ -177,8 +181,8 @@ def cmd_calibrate(argv: list[str]) -> int:
     parser.add_argument("--checkpoint", type=int, default=1, help="steps per checkpoint (0: none; default 1)")
     parser.add_argument("--out", required=True, help="JSON result file")
     _solver_options(parser)
-    if known.scene in scenes.SCENES:
-        _scene_options(parser, known.scene)
+    if given in scenes.SCENES:
+        _scene_options(parser, given)
     args = parser.parse_args(argv)
     options = {k[len("scene_"):]: v for k, v in vars(args).items() if k.startswith("scene_")}
     try:
@@ -227,9 +231,7 @@ def cmd_ensemble(argv: list[str]) -> int:
     from .ensembles import run_ensemble
     from .simulation import SimulationError
 
-    pre = argparse.ArgumentParser(add_help=False)
-    pre.add_argument("scene", nargs="?")
-    known, _ = pre.parse_known_args(argv)
+    given = _given_scene(argv)
     parser = argparse.ArgumentParser(
         prog="mpsjax ensemble",
         description="Run members that differ in Params fields or scene options, together (fixed dt, the "
@@ -242,8 +244,8 @@ def cmd_ensemble(argv: list[str]) -> int:
                         help="a device runs its members one after the other (map, default) or batched (vmap)")
     parser.add_argument("--out", required=True, help="output folder (member_NNN.h5, ensemble.json)")
     _solver_options(parser)
-    if known.scene in scenes.SCENES:
-        _scene_options(parser, known.scene)
+    if given in scenes.SCENES:
+        _scene_options(parser, given)
     args = parser.parse_args(argv)
     import jax
 
