@@ -28,7 +28,7 @@ import numpy as np
 from . import io, scenes
 from .config import PARAM_NAMES, Config, ConfigError, Params
 from .rollouts import Rollout, ensemble, stack_params
-from .simulation import REASONS, SimulationError, _records_to_numpy
+from .simulation import REASONS, SimulationError, records_to_numpy
 
 
 def members(vary: dict[str, list[float]]) -> list[dict[str, float]]:
@@ -136,12 +136,12 @@ def run_ensemble(
                     info = jax.tree_util.tree_map(lambda a: a[k], host.info)
                     if host.failed[k]:
                         ok = int(host.first_failure[k])
-                        writer.write_steps(_records_to_numpy(info, ok), gauges, probes)
+                        writer.write_steps(records_to_numpy(info, ok), gauges, probes)
                         reason = REASONS.get(int(host.reason[k]), "failed check")
                         rows[i]["status"] = f"failed: {reason} at t = {float(info.time[ok]):.6g} s"
                         writer.close(rows[i]["status"])
                         continue
-                    writer.write_steps(_records_to_numpy(info, steps_per_chunk), gauges, probes)
+                    writer.write_steps(records_to_numpy(info, steps_per_chunk), gauges, probes)
                     final = jax.tree_util.tree_map(lambda a: a[k], host.state)
                     writer.write_frame(float(final.time), int(final.step), final.position, final.velocity,
                                        final.pressure)

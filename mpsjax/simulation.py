@@ -148,7 +148,8 @@ def _chunk_fn(model: Model, buffer: int):
     return jax.jit(chunk)
 
 
-def _records_to_numpy(records: StepInfo, count: int) -> dict[str, np.ndarray]:
+def records_to_numpy(records: StepInfo, count: int) -> dict[str, np.ndarray]:
+    """The first ``count`` per-step records as the numpy arrays :meth:`io.RunWriter.write_steps` takes."""
     out = {f.name: np.asarray(getattr(records, f.name))[:count] for f in dataclasses.fields(records)}
     out["rebuilds"] = out.pop("rebuilt").astype(np.int64)
     return out
@@ -267,13 +268,13 @@ def simulate(
                     stats["reallocations"] += 1
                     stats["capacity"] = int(nbrs.max_occupancy)
                     continue
-                rec = _records_to_numpy(records, count if status == OK else count - 1)
+                rec = records_to_numpy(records, count if status == OK else count - 1)
                 steps.append(rec)
                 if writer is not None:
                     writer.write_steps(rec, gauge_names, probe_names)
                 state, nbrs = new_state, new_nbrs
                 if status != OK:
-                    bad = _records_to_numpy(records, count)
+                    bad = records_to_numpy(records, count)
                     detail = (f"max speed {bad['max_speed'][-1]:.3g} m/s, Courant {bad['courant'][-1]:.3g}, "
                               f"CG {bad['cg_iterations'][-1]} iterations, residual {bad['cg_residual'][-1]:.2e}")
                     err = SimulationError(REASONS[status], int(state.step) + 1, float(bad["time"][-1]), detail)
