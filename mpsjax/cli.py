@@ -36,9 +36,6 @@ def _solver_options(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--output-every", type=float, default=None, help="frame interval, s (default: the scene's)")
     g.add_argument("--dt", type=float, default=None, help="maximum time step, s (default: the scene's)")
     g.add_argument("--fixed-dt", action="store_true", help="do not adapt dt to the CFL condition")
-    g.add_argument("--seed-settings", action="store_true",
-                   help="the seed study's dt, CG tolerance and precision where the scene records them "
-                        "(standing wave: dt 2.5e-4 dx/0.01 s, 1e-8, float64); explicit options still override")
     g.add_argument("--budget", action="store_true",
                    help="record the energy budget per mechanism (HDF5 group budget/)")
     for f in dataclasses.fields(Config):
@@ -80,8 +77,6 @@ def build_config(args, scene):
                  collision=False if args.no_collision else None, clamp_negative=False if args.no_clamp else None)
     schemes = Schemes.parse(args.schemes, hl_form=args.hl_form, **{k: v for k, v in given.items() if v is not None})
     values = {k: v for k, v in scene.defaults.items()}
-    if getattr(args, "seed_settings", False):
-        values.update(scene.info.get("seed_settings", {}))
     for key in ("t_end", "output_every", "dt"):
         if getattr(args, key) is not None:
             values[key] = getattr(args, key)

@@ -158,21 +158,3 @@ def test_ensemble_writes_a_run_file_per_member_and_the_summary(tmp_path):
 def test_ensemble_rejects_an_unknown_name_in_one_line(tmp_path):
     _one_line_error(mpsjax("ensemble", "standing-wave", "--dx", "0.05", "--vary", "depthh=0.4,0.5",
                            "--out", str(tmp_path / "e")), "invalid vary", "depthh")
-
-
-def test_seed_settings_restore_the_seed_study_step(tmp_path):
-    """The default standing-wave step is 4x the seed's (1e-3 dx/0.01 s, capped at 2e-3);
-    ``--seed-settings`` gives the seed's 2.5e-4 dx/0.01 s, and an explicit option still wins."""
-    import h5py
-
-    runs = {"default": [], "seed": ["--seed-settings"], "seed-tol": ["--seed-settings", "--cg-tol", "1e-6"]}
-    for name, extra in runs.items():
-        out = str(tmp_path / f"{name}.h5")
-        r = mpsjax("run", "standing-wave", "--dx", "0.05", "--t-end", "0.02", "--output-every", "0.01",
-                   "--no-progress", "--out", out, *extra)
-        assert r.returncode == 0, r.stderr
-        with h5py.File(out) as f:
-            runs[name] = json.loads(f.attrs["config"])
-    assert runs["default"]["dt"] == pytest.approx(2e-3)  # min(1e-3 * 5, 2e-3)
-    assert runs["seed"]["dt"] == pytest.approx(1.25e-3) and runs["seed"]["cg_tol"] == 1e-8
-    assert runs["seed-tol"]["cg_tol"] == 1e-6 and runs["seed-tol"]["dt"] == pytest.approx(1.25e-3)

@@ -12,12 +12,12 @@ from ..theory.standing_wave import StandingWave
 
 
 SEED_DT = 2.5e-4
-"""The seed study's time step at dx = 0.01 m (s), scaled with dx: ``--seed-settings``."""
-SETTINGS_DT = 1e-3
-"""The default time step at dx = 0.01 m (s), scaled with dx and capped at 2e-3 s: 4x the
-seed's, measured on the Pareto front of error against wall time
-(``benchmarks/solver_settings.py``, docs/benchmarks.md "solver_settings.py": at dx 0.02 m
-rms_error_3T 0.332 against 0.383 at the seed's dt, in a third of the wall time)."""
+"""The default time step at dx = 0.01 m (s), scaled with dx and capped at 1e-3 s: the seed
+study's. 4x it keeps the default preset's 3-period error (rms_error_3T 0.154 against 0.144
+at dx 0.01 m) in a third of the wall time, but at dx 0.02 m over 10 s it keeps 0.003 of the
+wave energy, makes ``MPS-HS`` fail (a particle leaves at 1.24 s) and the presets without GC
+worse (docs/benchmarks.md, "solver_settings.py"); so the default stays, and ``--dt`` is the
+faster choice for the default preset at dx <= 0.01 m."""
 
 MIN_ROWS = 10
 """Particle rows the depth must hold. The wall's and the free surface's kernel supports
@@ -75,10 +75,9 @@ def standing_wave(length: float = 1.0, depth: float = 0.5, amplitude: float = 0.
         domain_lo=lo, domain_hi=hi, rho=rho, g=g,
         velocity_scale=3.0 * amplitude * wave.omega,
         options=dict(length=length, depth=depth, amplitude=amplitude, mode=mode, dx=dx, g=g, rho=rho),
-        defaults=dict(dt=min(SETTINGS_DT * dx / 0.01, 2e-3), t_end=10.0, output_every=0.02),
+        defaults=dict(dt=min(SEED_DT * dx / 0.01, 1e-3), t_end=10.0, output_every=0.02),
         info=dict(length=length, depth=depth, amplitude=amplitude, mode=mode, still_level=still,
                   period=wave.period,
-                  seed_settings=dict(dt=SEED_DT * dx / 0.01, cg_tol=1e-8, dtype="float64"),
                   potential_still=flat_potential_energy(n_fluid, length, dx, rho, g)),
     )
     span = (still - 2 * amplitude - 4 * dx, still + 2 * amplitude + 4 * dx)
