@@ -278,28 +278,26 @@ def compare(args) -> dict:
     names = list(ENVS) if not args.no_control else [BASELINE, NEW]
     pythons = {name: ensure_venv(name) for name in names}
     runs = []
+
+    def measure(name, variant, extra, rnd):
+        res = run_child(pythons[name], args, extra)
+        res.update(env=name, round=rnd, variant=variant)
+        runs.append(res)
+        k = res.get("kernels", {})
+        label = f"round {rnd} {variant}" if rnd is not None else variant
+        print(f"{label} {name}: " + (", ".join(f"{kn} {kv['median_ms']:.2f} ms" for kn, kv in k.items())
+                                    or res.get("error", "")[-300:]), file=sys.stderr, flush=True)
+
     for rnd in range(args.rounds):
         order = names if rnd % 2 == 0 else names[::-1]
         configs = [(name, "default", {}) for name in order]
         configs += [(name, v, extra) for v, extra in ROUND_VARIANTS.items()
                     for name in ((BASELINE, NEW) if rnd % 2 == 0 else (NEW, BASELINE))]
         for name, variant, extra in configs:
-            res = run_child(pythons[name], args, extra)
-            res.update(env=name, round=rnd, variant=variant)
-            runs.append(res)
-            k = res.get("kernels", {})
-            print(f"round {rnd} {variant} {name}: " + (", ".join(
-                f"{kn} {kv['median_ms']:.2f} ms" for kn, kv in k.items())
-                or res.get("error", "")[-300:]), file=sys.stderr, flush=True)
+            measure(name, variant, extra, rnd)
     for variant, extra in VARIANTS.items():
         for name in (BASELINE, NEW):
-            res = run_child(pythons[name], args, extra)
-            res.update(env=name, round=None, variant=variant)
-            runs.append(res)
-            k = res.get("kernels", {})
-            print(f"{variant} {name}: " + (", ".join(
-                f"{kn} {kv['median_ms']:.2f} ms" for kn, kv in k.items())
-                or res.get("error", "")[-300:]), file=sys.stderr, flush=True)
+            measure(name, variant, extra, None)
 
     summary = {}
     keys = [(name, "default") for name in names]

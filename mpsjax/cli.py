@@ -61,12 +61,19 @@ def _scene_options(parser: argparse.ArgumentParser, scene: str) -> None:
                        help=f"(default {param.default})")
 
 
-def _given_scene(argv: list[str]) -> str | None:
-    """The scene named on the command line, read before the full parse so that its own
-    options can be added to the parser."""
+def _parse(parser: argparse.ArgumentParser, argv: list[str]) -> tuple[argparse.Namespace, dict]:
+    """Add the solver options and the options of the scene named on the command line
+    (read before the full parse), parse, and return the arguments and the scene options."""
+    from . import scenes
+
+    _solver_options(parser)
     pre = argparse.ArgumentParser(add_help=False)
     pre.add_argument("scene", nargs="?")
-    return pre.parse_known_args(argv)[0].scene
+    given = pre.parse_known_args(argv)[0].scene
+    if given in scenes.SCENES:
+        _scene_options(parser, given)
+    args = parser.parse_args(argv)
+    return args, {k[len("scene_"):]: v for k, v in vars(args).items() if k.startswith("scene_")}
 
 
 def build_config(args, scene):
@@ -94,25 +101,20 @@ def build_config(args, scene):
 def cmd_run(argv: list[str]) -> int:
     from . import scenes
 
-    given = _given_scene(argv)
     parser = argparse.ArgumentParser(prog="mpsjax run", description="Run a scene and write HDF5.")
     parser.add_argument("scene", choices=sorted(scenes.SCENES), help="scene name")
     parser.add_argument("--out", default=None, help="HDF5 output file (default SCENE.h5)")
     parser.add_argument("--resume", default=None, help="continue a run from the last frame of this file")
     parser.add_argument("--no-progress", action="store_true")
-    _solver_options(parser)
-    if given in scenes.SCENES:
-        _scene_options(parser, given)
-    args = parser.parse_args(argv)
-    return run_from_args(args)
+    args, options = _parse(parser, argv)
+    return run_from_args(args, options)
 
 
-def run_from_args(args) -> int:
+def run_from_args(args, options: dict) -> int:
     from . import io, report, scenes, xdmf
     from .config import ConfigError
     from .simulation import SimulationError, simulate
 
-    options = {k[len("scene_"):]: v for k, v in vars(args).items() if k.startswith("scene_")}
     try:
         if args.resume:
             frame = io.last_frame(args.resume, args.scene)
@@ -157,7 +159,6 @@ def cmd_calibrate(argv: list[str]) -> int:
     from .config import PARAM_NAMES, ConfigError
     from .simulation import SimulationError
 
-    given = _given_scene(argv)
     parser = argparse.ArgumentParser(
         prog="mpsjax calibrate",
         description="Tune coefficients by gradient (Adam, log space) against a built-in loss (the standing "
@@ -175,11 +176,7 @@ def cmd_calibrate(argv: list[str]) -> int:
                         help="horizon of the validation run, s (default 3x --horizon)")
     parser.add_argument("--checkpoint", type=int, default=1, help="steps per checkpoint (0: none; default 1)")
     parser.add_argument("--out", required=True, help="JSON result file")
-    _solver_options(parser)
-    if given in scenes.SCENES:
-        _scene_options(parser, given)
-    args = parser.parse_args(argv)
-    options = {k[len("scene_"):]: v for k, v in vars(args).items() if k.startswith("scene_")}
+    args, options = _parse(parser, argv)
     try:
         scene = scenes.build(args.scene, **options)
         args.fixed_dt = True
@@ -226,7 +223,6 @@ def cmd_ensemble(argv: list[str]) -> int:
     from .ensembles import run_ensemble
     from .simulation import SimulationError
 
-    given = _given_scene(argv)
     parser = argparse.ArgumentParser(
         prog="mpsjax ensemble",
         description="Run members that differ in Params fields or scene options, together (fixed dt, the "
@@ -238,13 +234,9 @@ def cmd_ensemble(argv: list[str]) -> int:
     parser.add_argument("--per-device", default="map", choices=["map", "vmap"],
                         help="a device runs its members one after the other (map, default) or batched (vmap)")
     parser.add_argument("--out", required=True, help="output folder (member_NNN.h5, ensemble.json)")
-    _solver_options(parser)
-    if given in scenes.SCENES:
-        _scene_options(parser, given)
-    args = parser.parse_args(argv)
+    args, options = _parse(parser, argv)
     import jax
 
-    options = {k[len("scene_"):]: v for k, v in vars(args).items() if k.startswith("scene_")}
     try:
         vary = _parse_vary(args.vary, args.scene)
         fixed = {k: v for k, v in options.items() if k not in vary}

@@ -195,15 +195,13 @@ def ensemble(roll: Rollout, members: Params, devices=None, per_device: str = "ma
     count = jax.tree_util.tree_leaves(members)[0].shape[0]
     if initial is None:
         initial = jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, (count,) + a.shape), roll.initial)
-    if per_device == "vmap":
+    if per_device == "vmap" or devices is None:  # None: one vmap on the default device, as before
         run_members = jax.vmap(roll)
     else:
         def run_members(params, states):
             return jax.lax.map(lambda member: roll(*member), (params, states))
-    devices = list(devices) if devices is not None else []
-    if not devices:
-        return jax.vmap(roll)(members, initial)
-    if len(devices) == 1:
+    devices = list(devices or [])
+    if len(devices) <= 1:
         return run_members(members, initial)
     if count % len(devices):
         raise ConfigError("members", f"{count} members do not split evenly over {len(devices)} devices")

@@ -262,3 +262,10 @@ def tank(
     top = max(wall_height, float(fluid[:, 1].max()) + l0)
     room = headroom if headroom is not None else 0.5 * top
     return position, kind, (-outer, -outer), (width + outer, top + room)
+
+
+def check_rows(depth: float, dx: float, rows: int) -> None:
+    """``ValueError`` naming ``dx`` unless ``depth`` holds at least ``rows`` particle rows."""
+    if depth < rows * dx * (1 - 1e-9):
+        raise ValueError(f"invalid dx: the depth {depth} m holds {depth / dx:.3g} particle rows at dx = {dx} m, "
+                         f"needs >= {rows} (dx <= {depth / rows:g} m)")

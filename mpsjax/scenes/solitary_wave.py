@@ -9,7 +9,7 @@ import numpy as np
 
 from ..motion import GoringPiston
 from ..operators import FLUID, MOVING_WALL, WALL
-from ..scene import Scene, lattice, tank
+from ..scene import Scene, check_rows, lattice, tank
 from ..theory.solitary import GoringPaddle
 
 
@@ -46,9 +46,7 @@ def solitary_wave(height_ratio: float = 0.3, depth: float = 0.1, length: float =
         raise ValueError(f"invalid length: needs room for a gauge at {gauge_spacing} m, 0.5 m from the far wall, "
                          f"got {length}")
     H = height_ratio * depth
-    if depth < MIN_ROWS * dx * (1 - 1e-9):
-        raise ValueError(f"invalid dx: the depth {depth} m holds {depth / dx:.3g} particle rows at dx = {dx} m, "
-                         f"needs >= {MIN_ROWS} (dx <= {depth / MIN_ROWS:g} m)")
+    check_rows(depth, dx, MIN_ROWS)
     if H < dx * (1 - 1e-9):
         raise ValueError(f"invalid dx: the wave height H = height_ratio * depth = {H:g} m is below the particle "
                          f"spacing {dx} m; the crest must rise at least one row above still water")

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from ..operators import FLUID
-from ..scene import Scene, tank
+from ..scene import Scene, check_rows, tank
 from ..theory.standing_wave import StandingWave
 
 
@@ -54,9 +54,7 @@ def standing_wave(length: float = 1.0, depth: float = 0.5, amplitude: float = 0.
         raise ValueError(f"invalid dx: must be > 0, got {dx}")
     if amplitude >= depth:
         raise ValueError(f"invalid amplitude: must be below the depth {depth}, got {amplitude}")
-    if depth < MIN_ROWS * dx * (1 - 1e-9):
-        raise ValueError(f"invalid dx: the depth {depth} m holds {depth / dx:.3g} particle rows at dx = {dx} m, "
-                         f"needs >= {MIN_ROWS} (dx <= {depth / MIN_ROWS:g} m)")
+    check_rows(depth, dx, MIN_ROWS)
     if 0 < amplitude < dx * (1 - 1e-9):
         raise ValueError(f"invalid amplitude: {amplitude} m is below the particle spacing dx = {dx} m; the initial "
                          f"surface is quantised to whole rows, so the amplitude needs >= dx (or a smaller dx)")

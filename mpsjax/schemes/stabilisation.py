@@ -36,6 +36,15 @@ from .. import operators
 from ..operators import DUMMY, FLUID
 
 
+def _close_pairs(pairs_star: operators.Pairs, position, kind, threshold):
+    """Directions ``e_ij`` at ``r*``, pair vectors at ``position`` and the DS pairs: closer
+    than ``threshold`` there, dummies excluded."""
+    e = pairs_star.dx / pairs_star.r[..., None]
+    dx = position[pairs_star.j] - position[:, None, :]
+    close = pairs_star.valid & (jnp.sum(dx * dx, axis=-1) < threshold**2) & (pairs_star.gather(kind) != DUMMY)
+    return e, dx, close
+
+
 def ds_displacement(
     pairs_star: operators.Pairs, position: Float[Array, "n 2"], kind: Int[Array, " n"],
     strength, threshold, n0: float,
@@ -47,12 +56,9 @@ def ds_displacement(
     correction vanishes continuously at ``|r_ij| = d``, so it is differentiable in both
     the strength and the threshold.
     """
-    e = pairs_star.dx / pairs_star.r[..., None]
-    dx = position[pairs_star.j] - position[:, None, :]
-    r2 = jnp.sum(dx * dx, axis=-1)
+    e, dx, close = _close_pairs(pairs_star, position, kind, threshold)
     r_par = jnp.sum(dx * e, axis=-1)
-    r_perp2 = jnp.maximum(r2 - r_par**2, 0.0)
-    close = pairs_star.valid & (r2 < threshold**2) & (pairs_star.gather(kind) != DUMMY)
+    r_perp2 = jnp.maximum(jnp.sum(dx * dx, axis=-1) - r_par**2, 0.0)
     gap = jnp.sqrt(jnp.where(close, threshold**2 - r_perp2, 1.0)) - r_par
     gap = jnp.where(close, gap, 0.0)
     shift = -(strength / n0) * jnp.sum(gap[..., None] * e, axis=1)
@@ -66,10 +72,8 @@ def ds_contact_velocity(
     """``delta u_i = sum_j mu_ij min(u_ij . e_ij, 0) e_ij`` over the DS pairs (closer than
     ``threshold`` at ``position``), ``mu`` 1/2 for fluid neighbours and 1 for walls: the
     approach velocity of each close pair removed (fluid only)."""
-    e = pairs_star.dx / pairs_star.r[..., None]
-    dx = position[pairs_star.j] - position[:, None, :]
+    e, _, close = _close_pairs(pairs_star, position, kind, threshold)
     kind_j = pairs_star.gather(kind)
-    close = pairs_star.valid & (jnp.sum(dx * dx, axis=-1) < threshold**2) & (kind_j != DUMMY)
     approach = jnp.sum((pairs_star.gather(velocity) - velocity[:, None, :]) * e, axis=-1)
     mu = jnp.where(kind_j == FLUID, 0.5, 1.0)
     impulse = jnp.where(close, mu * jnp.minimum(approach, 0.0), 0.0)
