@@ -28,7 +28,7 @@ import numpy as np
 import optax
 
 from .config import Config, ConfigError, PARAM_NAMES, Params
-from .rollouts import Rollout, Trajectory
+from .rollouts import Rollout, Trajectory, perturbed_states
 from .scene import Scene
 from .theory import StandingWave
 
@@ -112,6 +112,8 @@ class Calibration:
     loss_history: list[float]
     gradient_history: list[dict[str, float]]
     horizon: float
+    members: int = 1
+    perturbation: float = 0.0
     validation: dict | None = None
 
     def to_dict(self) -> dict:
@@ -131,6 +133,9 @@ def calibrate(
     validate_horizon: float | None = None,
     checkpoint: int | None = 1,
     capacity: int | None = None,
+    members: int = 1,
+    perturbation: float = 0.0,
+    seed: int = 0,
     log: Callable[[str], None] | None = print,
 ) -> Calibration:
     """Minimise ``loss`` over ``horizon`` seconds in the coefficients ``names`` with Adam
@@ -146,6 +151,14 @@ def calibrate(
     and reported in ``validation``: their loss there (a built-in loss is made anew for
     the longer rollout) and, for the standing wave, the error and the energy retention.
 
+    ``members > 1`` makes the loss an ensemble mean, ``L = (1/M) sum_m loss(traj_m)``, over
+    ``M`` rollouts from initial states whose fluid particles are displaced by Gaussian
+    noise of ``perturbation`` particle spacings (:func:`mpsjax.rollouts.perturbed_states`,
+    ``seed``): the gradient of a long horizon is dominated by the particular particle
+    arrangement, and the mean over arrangements is meant to keep what is common to all.
+    The members run one after the other through one compiled gradient (memory of one
+    member); validation is on the unperturbed scene.
+
     Raises:
         ConfigError: an unknown name or loss, or a non-positive coefficient to calibrate.
         SimulationError: a rollout failed (NaN, CFL, overflow ...) during calibration.
@@ -160,26 +173,42 @@ def calibrate(
             raise ConfigError(f"params.{n}", "must be > 0 to be calibrated (it is optimised in log space)")
     if not iters >= 1:
         raise ConfigError("iters", f"must be >= 1, got {iters}")
+    if members > 1 and not perturbation > 0:
+        raise ConfigError("perturbation", "must be > 0 for an ensemble loss (members > 1): identical members "
+                                          "average to the single-member loss")
     roll = Rollout.build(scene, config, horizon=horizon, capacity=capacity, checkpoint=checkpoint)
     error = make_loss(loss, roll, scene)
     base = params.to_dict()
+    starts = [roll.initial] if members <= 1 else [
+        jax.tree_util.tree_map(lambda a, m=m: a[m], states)
+        for states in [perturbed_states(roll, members, perturbation, seed)] for m in range(members)]
 
     def with_theta(theta: dict) -> Params:
         return Params(**{**base, **{n: jnp.exp(theta[n]) for n in names}})
 
-    def objective(theta):
-        trajectory = roll(with_theta(theta))
+    def objective(theta, start):
+        trajectory = roll(with_theta(theta), start)
         return error(trajectory), trajectory.failed | trajectory.overflow
 
-    value_and_grad = jax.jit(jax.value_and_grad(objective, has_aux=True))
+    member_value_and_grad = jax.jit(jax.value_and_grad(objective, has_aux=True))
+
+    def value_and_grad(theta):
+        results = [member_value_and_grad(theta, start) for start in starts]
+        value = sum(r[0][0] for r in results) / len(starts)
+        failed = [bool(r[0][1]) for r in results]
+        grads = jax.tree_util.tree_map(lambda *g: sum(g) / len(starts), *[r[1] for r in results])
+        return (value, failed), grads
+
     theta = {n: jnp.asarray(math.log(float(getattr(params, n)))) for n in names}
     optimiser = optax.adam(learning_rate)
     opt_state = optimiser.init(theta)
     losses, grads_log, thetas = [], [], []
     for it in range(iters):
         (value, failed), grads = value_and_grad(theta)
-        if bool(failed) or not np.isfinite(float(value)):
-            roll(with_theta(theta)).check()
+        if any(failed) or not np.isfinite(float(value)):
+            for start, bad in zip(starts, failed):
+                if bad or not np.isfinite(float(value)):
+                    roll(with_theta(theta), start).check()
         losses.append(float(value))
         thetas.append(theta)
         # d loss / d p = (d loss / d log p) / p
@@ -192,7 +221,8 @@ def calibrate(
     best_params = with_theta(thetas[int(np.argmin(losses))])
     result = Calibration(names=names, initial_params={n: float(getattr(params, n)) for n in names},
                          params={n: float(getattr(best_params, n)) for n in names}, loss_history=losses,
-                         gradient_history=grads_log, horizon=horizon)
+                         gradient_history=grads_log, horizon=horizon, members=max(members, 1),
+                         perturbation=perturbation if members > 1 else 0.0)
     result.validation = validate(scene, config, params, best_params, horizon, validate_horizon or 3 * horizon,
                                  capacity, loss)
     if log:

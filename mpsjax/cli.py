@@ -175,6 +175,11 @@ def cmd_calibrate(argv: list[str]) -> int:
     parser.add_argument("--validate-horizon", type=float, default=None,
                         help="horizon of the validation run, s (default 3x --horizon)")
     parser.add_argument("--checkpoint", type=int, default=1, help="steps per checkpoint (0: none; default 1)")
+    parser.add_argument("--members", type=int, default=1,
+                        help="ensemble loss: mean over this many perturbed initial states (default 1)")
+    parser.add_argument("--perturbation", type=float, default=0.0,
+                        help="std of the members' initial fluid displacements, in particle spacings")
+    parser.add_argument("--seed", type=int, default=0, help="random seed of the perturbations (default 0)")
     parser.add_argument("--out", required=True, help="JSON result file")
     args, options = _parse(parser, argv)
     try:
@@ -183,7 +188,8 @@ def cmd_calibrate(argv: list[str]) -> int:
         config, params = build_config(args, scene)
         result = calibrate(scene, config, tuple(args.param), loss=args.loss, params=params, horizon=args.horizon,
                            iters=args.iters, learning_rate=args.lr, validate_horizon=args.validate_horizon,
-                           checkpoint=args.checkpoint or None)
+                           checkpoint=args.checkpoint or None, members=args.members,
+                           perturbation=args.perturbation, seed=args.seed)
     except (ConfigError, ValueError) as exc:
         print(f"mpsjax calibrate: error: {exc}", file=sys.stderr)
         return 2

@@ -166,6 +166,27 @@ def stack_params(members: list[Params]) -> Params:
     return jax.tree_util.tree_map(lambda *v: jnp.stack([jnp.asarray(x, float) for x in v]), *members)
 
 
+def perturbed_states(roll: Rollout, members: int, perturbation: float, seed: int = 0) -> State:
+    """``members`` copies of the rollout's initial state, stacked, whose fluid particles
+    are displaced by independent Gaussian noise of standard deviation ``perturbation``
+    particle spacings per coordinate (walls and velocities unchanged): the perturbed
+    initial states of an ensemble-averaged loss (:func:`mpsjax.calibrate` ``members``).
+    Host-side (numpy ``default_rng(seed)``), so the same seed gives the same members."""
+    from .operators import FLUID
+
+    if members < 1:
+        raise ConfigError("members", f"must be >= 1, got {members}")
+    if not perturbation >= 0:
+        raise ConfigError("perturbation", f"must be >= 0 (particle spacings), got {perturbation}")
+    state = roll.initial
+    l0 = roll.model.l0
+    fluid = np.asarray(state.kind) == FLUID
+    rng = np.random.default_rng(seed)
+    noise = rng.normal(0.0, perturbation * l0, (members,) + state.position.shape) * fluid[None, :, None]
+    stacked = jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, (members,) + a.shape), state)
+    return eqx.tree_at(lambda s: s.position, stacked, stacked.position + jnp.asarray(noise, state.position.dtype))
+
+
 def ensemble(roll: Rollout, members: Params, devices=None, per_device: str = "map",
              initial: State | None = None) -> Trajectory:
     """Run every member of a stacked :class:`Params` ensemble (leading axis ``M``; all
@@ -213,5 +234,5 @@ def ensemble(roll: Rollout, members: Params, devices=None, per_device: str = "ma
                          check_vma=False)(members, initial)
 
 
-__all__ = ["Rollout", "Trajectory", "ensemble", "rollout", "stack_params"]
+__all__ = ["Rollout", "Trajectory", "ensemble", "perturbed_states", "rollout", "stack_params"]
 
