@@ -22,12 +22,26 @@ import platform
 import sys
 import time
 
+import numpy as np
+
 import jax
 jax.config.update("jax_enable_x64", True)  # the float64 default needs it; mpsjax leaves it to the program
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 from calibration import KEYS, SCHEMES, check  # noqa: E402
+
+
+def error_windows(row: dict, period: float, horizon: float, amplitude: float) -> dict:
+    """RMS(eta_c - eta_th)/a over the whole run, the training horizon, after it, and the
+    second half: ``rms_error_3T`` covers only the first 3 periods, most of them trained on."""
+    t = np.asarray(row["series"]["time"])
+    err = np.asarray(row["series"]["elevation_centre"]) - np.asarray(row["series"]["elevation_theory"])
+    t_end = float(t[-1])
+    windows = {"whole": (0.0, t_end), "training": (0.0, horizon), "after_training": (horizon, t_end),
+               "second_half": (0.5 * t_end, t_end)}
+    return {k: float(np.sqrt(np.mean(err[(t > lo) & (t <= hi + 1e-9)] ** 2)) / amplitude)
+            for k, (lo, hi) in windows.items()}
 
 
 def main() -> None:
@@ -41,7 +55,17 @@ def main() -> None:
     ap.add_argument("--perturbation", type=float, default=0.05)
     ap.add_argument("--check-t-end", type=float, default=10.0)
     ap.add_argument("--out", default=os.path.join(HERE, "results", "calibration_ensemble.json"))
+    ap.add_argument("--rescore", action="store_true", help="only recompute the error windows and the plot of --out")
     args = ap.parse_args()
+    if args.rescore:
+        with open(args.out) as f:
+            out = json.load(f)
+        for row in out["checks"]:
+            row["rms_error_windows"] = error_windows(row, out["period"], out["horizon"], out["amplitude"])
+        with open(args.out, "w") as f:
+            json.dump(out, f, indent=1)
+        plot(out, args.out.replace(".json", ".png"))
+        return
 
     from mpsjax import Config, Schemes, calibrate, scenes
 
@@ -66,11 +90,14 @@ def main() -> None:
         row = check(args.dx, dt, args.check_t_end, values,
                     os.path.join(runs_dir, f"calibration_ensemble_{label}.h5"))
         row.update(params=label, values=values)
+        if "series" in row:
+            row["rms_error_windows"] = error_windows(row, period, horizon, scene.info["amplitude"])
         checks.append(row)
         print(json.dumps({k: v for k, v in row.items() if k != "series"}), flush=True)
     machine = {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version(),
                "jax": jax.__version__, "date": time.strftime("%Y-%m-%d")}
     out = {"machine": machine, "dx": args.dx, "dt": dt, "period": period, "horizon": horizon,
+           "amplitude": scene.info["amplitude"],
            "particles": scene.n, "schemes": SCHEMES, "learning_rate": args.lr, "names": list(names),
            "members": args.members, "perturbation": args.perturbation, "variants": variants, "checks": checks,
            "keys": list(KEYS)}
@@ -96,7 +123,8 @@ def plot(out: dict, path: str) -> None:
         if "series" in c:
             s = c["series"]
             axes[1].plot(s["time"], s["elevation_centre"], lw=0.7,
-                         label=f"{c['params']}: rms_error_3T {c.get('rms_error_3T', float('nan')):.3f}")
+                         label=f"{c['params']}: rms error / a, first 3T {c.get('rms_error_3T', float('nan')):.3f}, "
+                               f"whole run {c.get('rms_error_windows', {}).get('whole', float('nan')):.3f}")
     if out["checks"] and "series" in out["checks"][0]:
         s = out["checks"][0]["series"]
         axes[1].plot(s["time"], s["elevation_theory"], "k--", lw=0.5, label="2nd-order theory")

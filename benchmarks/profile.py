@@ -190,13 +190,13 @@ def fit_exponents(rows: list[dict]) -> dict:
     return out
 
 
-def _standing_wave(tag: str, t_end: float, extra: list[str], runs_dir: str) -> dict:
+def _standing_wave(tag: str, t_end: float, extra: list[str], runs_dir: str, dx: float = 0.02) -> dict:
     import h5py
 
     from mpsjax import report
 
     path = os.path.join(runs_dir, f"profile_{tag}.h5")
-    proc = run_preset(PRESET, 0.02, t_end, path, extra=extra)
+    proc = run_preset(PRESET, dx, t_end, path, extra=extra)
     if proc.returncode:
         return {"tag": tag, "error": (proc.stderr.strip().splitlines() or [""])[-1]}
     m = report.report(path)
@@ -204,7 +204,7 @@ def _standing_wave(tag: str, t_end: float, extra: list[str], runs_dir: str) -> d
         solver = dict(f["solver"].attrs)
         series = f["probes/time"][()], f["probes/elevation_x0.500"][()]
     run_s = float(solver["wall_time_s"]) - float(solver["compile_time_s"])
-    row = {"tag": tag, "options": " ".join(extra), "t_end": t_end, "particles": m["particles"], "steps": m["steps"],
+    row = {"tag": tag, "options": " ".join(extra), "dx": dx, "t_end": t_end, "particles": m["particles"], "steps": m["steps"],
            "run_time_s": run_s, "compile_time_s": float(solver["compile_time_s"]),
            "particle_steps_per_second": m["particles"] * m["steps"] / run_s,
            "cg_iterations_mean": m["cg_iterations_mean"], "cg_iterations_max": m["cg_iterations_max"],
@@ -236,6 +236,66 @@ def cg_variants(runs_dir: str, t_end: float = 1.0) -> list[dict]:
         for start in ("warm", "cold"):
             flag = "--cg-warm-start" if start == "warm" else "--no-cg-warm-start"
             rows.append(_standing_wave(f"cg_{pre}_{start}", t_end, ["--cg-preconditioner", pre, flag], runs_dir))
+    return rows
+
+
+def small_preconditioner(runs_dir: str, t_end: float = 1.0) -> list[dict]:
+    """Multigrid against Jacobi on small scenes (the standing wave, dx 0.04 to 0.02 m, 605 to
+    1,754 particles, 1 s, cg_tol 1e-8): where ``cg_preconditioner="auto"`` should switch."""
+    return [_standing_wave(f"small_{pre}_dx{dx:g}", t_end, ["--cg-preconditioner", pre], runs_dir, dx=dx)
+            for dx in (0.04, 0.025, 0.02) for pre in ("jacobi", "multigrid")]
+
+
+def layout(repeats: int) -> list[dict]:
+    """The PPE product ``A p`` three ways, on the operator of a real step (standing wave
+    dx 0.01 m; tanks of 10k and 40k particles): summed over the slots in chunks of at most
+    32 (:func:`mpsjax.operators.slot_sum`, what :class:`mpsjax.pressure.PoissonOperator`
+    does), in one ``jnp.sum`` (up to 2026-12-20), and in one sum over slot-major ``(m, n)``
+    copies of the arrays. 100 products per call in a ``fori_loop``, fastest of
+    ``repeats`` interleaved rounds (:func:`_fastest`); the difference is from the chunked
+    product, in Pa/m^2 (rounding: the order of the additions differs)."""
+    import jax
+    import jax.numpy as jnp
+
+    from mpsjax import Config, Params, operators, pressure, scenes
+    from mpsjax.step import Model
+
+    rows, calls, values = [], {}, {}
+    forms = ("chunked", "one sum", "slot-major")
+
+    def products(op):
+        j_slots, coupling_slots = jnp.asarray(op.j.T), jnp.asarray(op.coupling.T)  # (m, n) copies
+
+        def off_diagonal(total):
+            return lambda p: op.diagonal * p - jnp.where(op.unknown, total(p), 0.0)
+
+        return {"chunked": op,
+                "one sum": off_diagonal(lambda p: jnp.sum(op.coupling * p[op.j], axis=1)),
+                "slot-major": off_diagonal(lambda p: jnp.sum(coupling_slots * p[j_slots], axis=0))}
+
+    cases = [("standing wave dx 0.01", scenes.build("standing-wave", dx=0.01))]
+    cases += [(f"tank {label}", _tank(SIZES[label])) for label in ("10k", "40k")]
+    for name, scene in cases:
+        dt = scene.defaults["dt"]
+        model = Model.build(scene, Config(dt=dt, adaptive_dt=False))
+        state = model.initial_state(scene)
+        nbrs = model.allocate(state)
+        pr = operators.pairs(state.position, nbrs.idx)
+        non_dummy = state.kind != operators.DUMMY
+        op = pressure.assemble(pr.j, model._laplacian_coefficient(pr, non_dummy[pr.j]), non_dummy, 0.0)
+        p0 = jnp.asarray(state.position[:, 1])
+        for form, product in products(op).items():
+            loop = jax.jit(lambda p, f=product: jax.lax.fori_loop(0, 100, lambda _, x: 1e-6 * f(x) + 0.5 * x, p))
+            calls[(name, form)] = lambda loop=loop, p0=p0: loop(p0)
+            values[(name, form)] = np.asarray(product(p0))
+        rows += [{"case": name, "particles": scene.n, "slots": int(nbrs.idx.shape[1]), "layout": form}
+                 for form in forms]
+    best = _fastest(calls, repeats + 1)  # the first round compiles
+    for row in rows:
+        key = (row["case"], row["layout"])
+        row["product_ms"] = 1e3 * best[key] / 100
+        row["max_difference"] = float(np.max(np.abs(values[key] - values[(row["case"], "chunked")])))
+        print(json.dumps(row), flush=True)
     return rows
 
 
@@ -376,6 +436,22 @@ def write_markdown(results: dict, path: str) -> None:
         lines += [f"| {r['format']} | {r['slots']:,} | {1e3 * r['rebuild_s']:.1f} | {1e3 * r['number_density_s']:.2f} |"
                   for r in results["format"]]
         lines.append("")
+    if "layout" in results:
+        lines += ["## The PPE product's sum over the slots (float64, 100 products per call)", "",
+                  *on("layout"), "| case | particles | slots | sum | ms per product | max difference |",
+                  "|---|---|---|---|---|---|"]
+        lines += [f"| {r['case']} | {r['particles']:,} | {r['slots']} | {r['layout']} | {r['product_ms']:.3f} | "
+                  f"{r['max_difference']:.1e} |" for r in results["layout"]]
+        lines.append("")
+    if "small_preconditioner" in results:
+        lines += ["## Preconditioner on small scenes (standing wave, 1 s, cg_tol 1e-8)", "",
+                  *on("small_preconditioner"),
+                  "| dx (m) | particles | preconditioner | CG its mean / max | particle-steps/s | compile s |",
+                  "|---|---|---|---|---|---|"]
+        lines += [f"| {r['dx']:g} | {r['particles']:,} | {r['options'].split()[-1]} | {r['cg_iterations_mean']:.1f} / "
+                  f"{r['cg_iterations_max']} | {r['particle_steps_per_second']:.3g} | {r['compile_time_s']:.1f} |"
+                  for r in results["small_preconditioner"] if "error" not in r]
+        lines.append("")
     with open(path, "w") as f:
         f.write("\n".join(lines))
 
@@ -410,7 +486,8 @@ def plot(results: dict, path: str, title: str) -> None:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--only", default="breakdown_multigrid,breakdown_jacobi,cg_variants,cg_tol,dtype,skin,format")
+    ap.add_argument("--only", default="breakdown_multigrid,breakdown_jacobi,cg_variants,cg_tol,dtype,skin,format,"
+                                      "layout,small_preconditioner")
     ap.add_argument("--sizes", default=",".join(SIZES))
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--out", default=os.path.join(HERE, "results", "profile.json"))
@@ -445,7 +522,9 @@ def main() -> int:
                  f"one step, hydrostatic tank, {PRESET}, float64, {machine['cpu']} ({machine['cpus']} cores)")
             save()
     for name, fn in (("cg_variants", lambda: cg_variants(args.runs_dir)), ("cg_tol", lambda: cg_tolerance(args.runs_dir)), ("dtype", lambda: dtype(args.runs_dir)),
-                     ("skin", skin), ("format", lambda: neighbour_format(args.repeats))):
+                     ("skin", skin), ("format", lambda: neighbour_format(args.repeats)),
+                     ("layout", lambda: layout(args.repeats)),
+                     ("small_preconditioner", lambda: small_preconditioner(args.runs_dir))):
         if name in only:
             results[name] = fn()
             measured[name] = stamp

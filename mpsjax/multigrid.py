@@ -44,6 +44,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
 
+from .operators import materialised
+
 OMEGA = 2.0 / 3.0
 COARSEST = 256  # default: cells at most on the level solved exactly
 OVERCORRECTION = 1.4
@@ -172,20 +174,7 @@ def _stencil_matvec(level: _Level, stencil: Float[Array, "c w2"], x: Float[Array
 def _active_matvec(stencil: Float[Array, "a w2"], neighbours: Int[Array, "a w2"], x: Float[Array, " a"]) -> Float[Array, " a"]:
     """Stencil product on the occupied cells; ``neighbours`` points at ``a`` (a zero) for
     stencil entries on unoccupied cells."""
-    return jnp.sum(stencil * _materialised(jnp.append(x, 0.0))[neighbours], axis=1)
-
-
-def _materialised(v: Array) -> Array:
-    """``v``, computed once into memory before it is gathered from.
-
-    XLA fuses a producer into the gather that reads it and then recomputes it for every
-    index read: the occupied-cell level's post-smoothed values, with the coarser level's
-    stencil product inside, were recomputed 25 times per cell and once per particle (the
-    V-cycle took 1.2-1.5x longer than on the whole grid). A conditional is a fusion
-    boundary that XLA keeps when its branches differ (``lax.optimization_barrier`` did not
-    stop the fusion, and identical branches are folded away); the other branch only
-    turns a non-finite first entry into NaN everywhere, which the run reports anyway."""
-    return jax.lax.cond(jnp.isfinite(v[0]), lambda u: u, lambda u: jnp.full_like(u, jnp.nan), v)
+    return jnp.sum(stencil * materialised(jnp.append(x, 0.0))[neighbours], axis=1)
 
 
 class Multigrid(eqx.Module):
@@ -256,7 +245,7 @@ class Multigrid(eqx.Module):
 
         def prolong(e):
             if self.active_cells is not None:
-                e = _materialised(e)
+                e = materialised(e)
             return self.prolongation * e[self.row]
 
         return _vcycle(self.operator, self.inverse_diagonals[0], restrict, prolong, r, h.sweeps,
@@ -280,7 +269,7 @@ class Multigrid(eqx.Module):
             return jax.ops.segment_sum(v, parent, num_segments=levels[index + 1].cells)
 
         def prolong(e):
-            return (_materialised(e) if active else e)[parent]
+            return (materialised(e) if active else e)[parent]
 
         return _vcycle(matvec, self.inverse_diagonals[index + 1], restrict, prolong, r, self.hierarchy.sweeps,
                        lambda rc: self._coarse(index + 1, rc))

@@ -13,6 +13,7 @@ gradients through these operators stay finite.
 from __future__ import annotations
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int
 
@@ -70,9 +71,56 @@ def pairs(position: Float[Array, "n 2"], idx: Int[Array, "n m"]) -> Pairs:
     return Pairs(j=j, valid=valid, dx=jnp.where(valid[..., None], dx, 0.0), r=r)
 
 
+def materialised(v: Array) -> Array:
+    """``v``, computed once into memory before it is gathered from.
+
+    XLA fuses a producer into the gather that reads it and then recomputes it for every
+    index read: the multigrid's occupied-cell level's post-smoothed values, with the
+    coarser level's stencil product inside, were recomputed 25 times per cell and once per
+    particle (the V-cycle took 1.2-1.5x longer than on the whole grid); the CG's search
+    direction, with the V-cycle's last smoothing product inside, once per neighbour slot
+    (3.6 ms per PPE product instead of 0.1 ms, once the product's sum was chunked). A
+    conditional is a fusion boundary that XLA keeps when its branches differ
+    (``lax.optimization_barrier`` did not stop the fusion, and identical branches are
+    folded away); the other branch only turns a non-finite first entry into NaN
+    everywhere, which the run reports anyway."""
+    return jax.lax.cond(jnp.isfinite(v.ravel()[0]), lambda u: u, lambda u: jnp.full_like(u, jnp.nan), v)
+
+
+REDUCTION_CHUNK = 32
+"""Longest run of neighbour slots one reduction sums (:func:`slot_sum`)."""
+
+
+def slot_sum(values: Array) -> Array:
+    """``sum over the neighbour slots`` (axis 1) of ``values`` ``(n, m, ...)``, as sums of
+    at most :data:`REDUCTION_CHUNK` slots added together.
+
+    XLA:CPU rewrites a reduction over more than 32 elements into a reduce-window over
+    chunks of 32 and a second reduction, and then no longer fuses the product being
+    summed into it: a ``(n, m)`` product is written to memory and read back. Summed in
+    chunks of <= 32 the gather, product and sum fuse into one pass. Measured on the PPE
+    product ``sum_j K_ij p_j`` of a real step (45 slots, 2-core EPYC, 2026-12-21,
+    ``benchmarks/profile.py --only layout``): 0.210 -> 0.150 ms at 5,920 particles,
+    0.359 -> 0.267 ms at 10k, 1.98 -> 1.47 ms at 40k; a slot-major ``(m, n)`` layout
+    took 0.131, 0.300 and 2.40 ms. Where the summand is costly (kernels of
+    the distance) it gains little, but every sum over slots uses it, so the operators
+    have one form. Fused into one pass, a gather would also recompute whatever produced
+    the gathered field for every slot: fields that come out of other pair sums inside
+    the CG are :func:`materialised` first. The order of the additions differs from one
+    ``jnp.sum``, so results change by rounding.
+    """
+    m = values.shape[1]
+    if m <= REDUCTION_CHUNK:
+        return jnp.sum(values, axis=1)
+    total = jnp.sum(values[:, :REDUCTION_CHUNK], axis=1)
+    for start in range(REDUCTION_CHUNK, m, REDUCTION_CHUNK):
+        total = total + jnp.sum(values[:, start:start + REDUCTION_CHUNK], axis=1)
+    return total
+
+
 def number_density(weights: Float[Array, "n m"]) -> Float[Array, " n"]:
     """Particle number density ``n_i = sum_j w(|r_ij|)`` (Koshizuka & Oka 1996)."""
-    return jnp.sum(weights, axis=1)
+    return slot_sum(weights)
 
 
 def gradient(
@@ -84,7 +132,7 @@ def gradient(
     The pressure gradient passes ``p_j - p_min,i`` or the CMPS numerator instead.
     """
     coef = differences * weights / pairs.r**2
-    return (DIM / n0) * jnp.sum(coef[..., None] * pairs.dx, axis=1)
+    return (DIM / n0) * slot_sum(coef[..., None] * pairs.dx)
 
 
 def divergence(
@@ -92,7 +140,7 @@ def divergence(
 ) -> Float[Array, " n"]:
     """MPS divergence ``(d/n0) sum_j (u_ij . r_ij) w_ij / r^2``."""
     du = pairs.gather(velocity) - velocity[:, None, :]
-    return (DIM / n0) * jnp.sum(jnp.sum(du * pairs.dx, axis=-1) * weights / pairs.r**2, axis=1)
+    return (DIM / n0) * slot_sum(jnp.sum(du * pairs.dx, axis=-1) * weights / pairs.r**2)
 
 
 def laplacian(
@@ -105,7 +153,7 @@ def laplacian(
     """
     diff = pairs.gather(field) - field[:, None, ...]
     w = weights if field.ndim == 1 else weights[..., None]
-    return (2 * DIM / (lam * n0)) * jnp.sum(diff * w, axis=1)
+    return (2 * DIM / (lam * n0)) * slot_sum(diff * w)
 
 
 def density_rate(
@@ -117,7 +165,7 @@ def density_rate(
     A compressing field (``r_ij . u_ij < 0``, ``w' < 0``) gives ``Dn/Dt > 0``.
     """
     du = pairs.gather(velocity) - velocity[:, None, :]
-    return jnp.sum(dw_over_r * jnp.sum(pairs.dx * du, axis=-1), axis=1)
+    return slot_sum(dw_over_r * jnp.sum(pairs.dx * du, axis=-1))
 
 
 def variational_gradient(
@@ -129,10 +177,10 @@ def variational_gradient(
     terms: conserves linear and angular momentum.
     """
     pair = dw_over_r * (pressure[:, None] + pairs.gather(pressure))
-    return -jnp.sum(pair[..., None] * pairs.dx, axis=1) / kappa_n0
+    return -slot_sum(pair[..., None] * pairs.dx) / kappa_n0
 
 
 def moment_matrix(pairs: Pairs, weights: Float[Array, "n m"], n0) -> Float[Array, "n 2 2"]:
     """GC moment matrix ``B_i = (1/n0) sum_j w_ij r_ij (x) r_ij / r^2`` (= I/d on a lattice)."""
     outer = pairs.dx[..., :, None] * pairs.dx[..., None, :]
-    return jnp.sum((weights / pairs.r**2)[..., None, None] * outer, axis=1) / n0
+    return slot_sum((weights / pairs.r**2)[..., None, None] * outer) / n0

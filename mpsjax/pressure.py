@@ -31,6 +31,8 @@ import numpy as np
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int
 
+from .operators import materialised, slot_sum
+
 
 class PoissonOperator(eqx.Module):
     """The PPE matrix ``A`` in matrix-free form.
@@ -48,7 +50,10 @@ class PoissonOperator(eqx.Module):
     unknown: Bool[Array, " n"]
 
     def __call__(self, p: Float[Array, " n"]) -> Float[Array, " n"]:
-        off = jnp.sum(self.coupling * p[self.j], axis=1)
+        # chunked, so the gather, product and sum fuse (operators.slot_sum); p materialised
+        # first, or XLA fuses its producer (the V-cycle's smoothing, with its own product)
+        # into the gather and recomputes it for every slot (measured: 3.6 ms, not 0.1 ms)
+        off = slot_sum(self.coupling * materialised(p)[self.j])
         return self.diagonal * p - jnp.where(self.unknown, off, 0.0)
 
 

@@ -84,7 +84,9 @@ class ProjectionOperator(eqx.Module):
 
     def exact(self, p: Float[Array, " n"]) -> Float[Array, " n"]:
         """``D M D^T p / (kappa n0)^2`` on the unknowns (0 elsewhere): the projection's own operator."""
-        return jnp.where(self.unknown, self.scale * self.divergence(self.gradient(p)), 0.0)
+        # each field materialised before the pairs gather it (see mpsjax.pressure.PoissonOperator)
+        velocity = operators.materialised(self.gradient(operators.materialised(p)))
+        return jnp.where(self.unknown, self.scale * self.divergence(velocity), 0.0)
 
     def __call__(self, p: Float[Array, " n"]) -> Float[Array, " n"]:
         """The stabilised operator ``(1 - epsilon) A + epsilon L + shift`` (identity off the unknowns)."""

@@ -1,0 +1,128 @@
+"""A/B of the step between two commits, in one process: is this change faster?
+
+The CI VM's speed drifts 2x within minutes and between days (``docs/development.md``), so
+two timings taken one after the other, or on two days, do not compare. This script
+exports the package of each revision (``git archive``) under its own name
+(``mpsjax_a``, ``mpsjax_b``), builds the same scene and step with each, and times
+``--steps``-step ``lax.scan`` calls of both in turn, ``--rounds`` rounds: a slow spell
+hits both. It reports the fastest and the median call per step and the ratio of each.
+
+    python benchmarks/ab_step.py 9545cfc HEAD --scene standing-wave --dx 0.01 --dt 1e-3
+    python benchmarks/ab_step.py 9545cfc HEAD --schemes EC --out benchmarks/results/ab_step_ec.json
+
+Writes ``--out`` (default ``benchmarks/results/ab_step.json``; rows are appended per run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import io
+import json
+import os
+import subprocess
+import sys
+import tarfile
+import tempfile
+import time
+
+import numpy as np
+
+import jax
+jax.config.update("jax_enable_x64", True)  # the float64 default needs it; mpsjax leaves it to the program
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+from speed_vs_error import machine_info  # noqa: E402
+
+
+def export(revision: str, name: str, root: str) -> str:
+    """The ``mpsjax`` package of ``revision`` as the package ``name`` under ``root``; its
+    commit hash."""
+    commit = subprocess.run(["git", "rev-parse", revision], capture_output=True, text=True, check=True,
+                            cwd=HERE).stdout.strip()
+    archive = subprocess.run(["git", "archive", commit, "mpsjax"], capture_output=True, check=True, cwd=HERE).stdout
+    with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
+        tar.extractall(root, filter="data")
+    os.rename(os.path.join(root, "mpsjax"), os.path.join(root, name))
+    for folder, _, files in os.walk(os.path.join(root, name)):  # absolute self-imports
+        for f in files:
+            if f.endswith(".py"):
+                path = os.path.join(folder, f)
+                with open(path) as fh:
+                    text = fh.read()
+                with open(path, "w") as fh:
+                    fh.write(text.replace("from mpsjax.", f"from {name}.").replace("import mpsjax.", f"import {name}."))
+    return commit
+
+
+def timed_scan(package: str, args):
+    pk = importlib.import_module(package)
+    step_module = importlib.import_module(f"{package}.step")
+    scene = pk.scenes.build(args.scene, dx=args.dx)
+    dt = args.dt or scene.defaults["dt"]
+    options = {"schemes": pk.Schemes.parse(args.schemes)} if args.schemes else {}
+    model = step_module.Model.build(scene, pk.Config(dt=dt, adaptive_dt=False, **options))
+    state = model.initial_state(scene)
+    params = pk.Params()
+
+    def one(carry, _):
+        st, nb = carry
+        st, nb, info = model.step(st, nb, params, dt)
+        return (st, nb), info.cg_iterations
+
+    run = jax.jit(lambda st, nb: jax.lax.scan(one, (st, nb), None, length=args.steps))
+    t0 = time.perf_counter()
+    carry, iterations = jax.block_until_ready(run(state, model.allocate(state)))
+    compile_s = time.perf_counter() - t0
+    return scene.n, run, carry, compile_s, model.config
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("a")
+    ap.add_argument("b")
+    ap.add_argument("--scene", default="standing-wave")
+    ap.add_argument("--dx", type=float, default=0.01)
+    ap.add_argument("--dt", type=float, default=None)
+    ap.add_argument("--schemes", default=None, help="preset (default: the default preset)")
+    ap.add_argument("--steps", type=int, default=20)
+    ap.add_argument("--rounds", type=int, default=20)
+    ap.add_argument("--out", default=os.path.join(HERE, "results", "ab_step.json"))
+    args = ap.parse_args()
+    root = tempfile.mkdtemp(prefix="mpsjax_ab_")
+    sys.path.insert(0, root)
+    runs = {}
+    for label, revision in (("a", args.a), ("b", args.b)):
+        commit = export(revision, f"mpsjax_{label}", root)
+        particles, run, carry, compile_s, config = timed_scan(f"mpsjax_{label}", args)
+        runs[label] = {"revision": revision, "commit": commit, "run": run, "carry": carry, "times": [],
+                       "compile_s": compile_s}
+    for _ in range(args.rounds):
+        for r in runs.values():
+            t0 = time.perf_counter()
+            r["carry"], iterations = jax.block_until_ready(r["run"](*r["carry"]))
+            r["times"].append((time.perf_counter() - t0) / args.steps)
+            r["cg"] = float(np.mean(np.asarray(iterations)))
+    machine, device = machine_info()
+    row = {"date": time.strftime("%Y-%m-%d %H:%M"), "machine": machine, "device": device, "scene": args.scene,
+           "dx": args.dx, "dt": args.dt, "schemes": config.schemes.label, "particles": particles,
+           "steps_per_call": args.steps, "rounds": args.rounds}
+    for label, r in runs.items():
+        t = np.asarray(r["times"])
+        row[label] = {"revision": r["revision"], "commit": r["commit"], "fastest_ms": 1e3 * t.min(),
+                      "median_ms": 1e3 * float(np.median(t)), "cg_iterations_mean": r["cg"],
+                      "compile_s": r["compile_s"]}
+    row["speedup_fastest"] = row["a"]["fastest_ms"] / row["b"]["fastest_ms"]
+    row["speedup_median"] = row["a"]["median_ms"] / row["b"]["median_ms"]
+    print(json.dumps(row, indent=1))
+    rows = []
+    if os.path.exists(args.out):
+        with open(args.out) as f:
+            rows = json.load(f)
+    with open(args.out, "w") as f:
+        json.dump(rows + [row], f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
