@@ -41,7 +41,8 @@ def export(revision: str, name: str, root: str) -> str:
     commit hash."""
     commit = subprocess.run(["git", "rev-parse", revision], capture_output=True, text=True, check=True,
                             cwd=HERE).stdout.strip()
-    archive = subprocess.run(["git", "archive", commit, "mpsjax"], capture_output=True, check=True, cwd=HERE).stdout
+    archive = subprocess.run(["git", "archive", commit, "mpsjax"], capture_output=True, check=True,
+                             cwd=os.path.dirname(HERE)).stdout
     with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
         tar.extractall(root, filter="data")
     os.rename(os.path.join(root, "mpsjax"), os.path.join(root, name))
@@ -85,7 +86,7 @@ def main() -> None:
     ap.add_argument("--scene", default="standing-wave")
     ap.add_argument("--dx", type=float, default=0.01)
     ap.add_argument("--dt", type=float, default=None)
-    ap.add_argument("--schemes", default=None, help="preset (default: the default preset)")
+    ap.add_argument("--schemes", default="MPS-HS-HL-ECS-GC-DS", help="preset (default: the CLI's, MPS-HS-HL-ECS-GC-DS)")
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--rounds", type=int, default=20)
     ap.add_argument("--out", default=os.path.join(HERE, "results", "ab_step.json"))
