@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import sys
 import time
 
@@ -30,6 +29,7 @@ jax.config.update("jax_enable_x64", True)  # the float64 default needs it; mpsja
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 from calibration import KEYS, SCHEMES, check  # noqa: E402
+from speed_vs_error import machine_info  # noqa: E402
 
 
 def error_windows(row: dict, period: float, horizon: float, amplitude: float) -> dict:
@@ -94,9 +94,8 @@ def main() -> None:
             row["rms_error_windows"] = error_windows(row, period, horizon, scene.info["amplitude"])
         checks.append(row)
         print(json.dumps({k: v for k, v in row.items() if k != "series"}), flush=True)
-    machine = {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version(),
-               "jax": jax.__version__, "date": time.strftime("%Y-%m-%d")}
-    out = {"machine": machine, "dx": args.dx, "dt": dt, "period": period, "horizon": horizon,
+    machine, device = machine_info()
+    out = {"machine": {**machine, "date": time.strftime("%Y-%m-%d")}, "device": device, "dx": args.dx, "dt": dt, "period": period, "horizon": horizon,
            "amplitude": scene.info["amplitude"],
            "particles": scene.n, "schemes": SCHEMES, "learning_rate": args.lr, "names": list(names),
            "members": args.members, "perturbation": args.perturbation, "variants": variants, "checks": checks,
