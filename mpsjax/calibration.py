@@ -179,9 +179,10 @@ def calibrate(
     roll = Rollout.build(scene, config, horizon=horizon, capacity=capacity, checkpoint=checkpoint)
     error = make_loss(loss, roll, scene)
     base = params.to_dict()
-    starts = [roll.initial] if members <= 1 else [
-        jax.tree_util.tree_map(lambda a, m=m: a[m], states)
-        for states in [perturbed_states(roll, members, perturbation, seed)] for m in range(members)]
+    starts = [roll.initial]
+    if members > 1:
+        states = perturbed_states(roll, members, perturbation, seed)
+        starts = [jax.tree_util.tree_map(lambda a: a[m], states) for m in range(members)]
 
     def with_theta(theta: dict) -> Params:
         return Params(**{**base, **{n: jnp.exp(theta[n]) for n in names}})
@@ -206,9 +207,8 @@ def calibrate(
     for it in range(iters):
         (value, failed), grads = value_and_grad(theta)
         if any(failed) or not np.isfinite(float(value)):
-            for start, bad in zip(starts, failed):
-                if bad or not np.isfinite(float(value)):
-                    roll(with_theta(theta), start).check()
+            for start in starts:  # raises with the first failed member's reason
+                roll(with_theta(theta), start).check()
         losses.append(float(value))
         thetas.append(theta)
         # d loss / d p = (d loss / d log p) / p
