@@ -74,7 +74,7 @@ def timed_scan(package: str, args):
 
     run = jax.jit(lambda st, nb: jax.lax.scan(one, (st, nb), None, length=args.steps))
     t0 = time.perf_counter()
-    carry, iterations = jax.block_until_ready(run(state, model.allocate(state)))
+    carry, _ = jax.block_until_ready(run(state, model.allocate(state)))
     compile_s = time.perf_counter() - t0
     return scene.n, run, carry, compile_s, model.config
 

@@ -10,7 +10,7 @@ same fixed dt) to ``--check-t-end`` and scored by ``mpsjax report``.
 
 Writes benchmarks/results/calibration_ensemble.json and .png.
 
-    python benchmarks/calibration_ensemble.py --dx 0.04 --periods 2 --iters 12 --members 4
+    python benchmarks/calibration_ensemble.py --dx 0.04 --periods 2 --iters 12 --members 4 --perturbation 0.1
 """
 
 from __future__ import annotations
@@ -52,7 +52,7 @@ def main() -> None:
     ap.add_argument("--lr", type=float, default=0.1)
     ap.add_argument("--params", default="ds_strength,ecs_scale")
     ap.add_argument("--members", type=int, default=4)
-    ap.add_argument("--perturbation", type=float, default=0.05)
+    ap.add_argument("--perturbation", type=float, default=0.1)
     ap.add_argument("--check-t-end", type=float, default=10.0)
     ap.add_argument("--out", default=os.path.join(HERE, "results", "calibration_ensemble.json"))
     ap.add_argument("--rescore", action="store_true", help="only recompute the error windows and the plot of --out")

@@ -42,6 +42,11 @@ function below, each selectable with ``--only``:
 * ``format``: jax-md ``Dense`` against ``Sparse`` lists on the 10k tank: the list
   rebuild and one pair sum (the particle number density) in each format.
 
+* ``layout``: the PPE product on a real step's operator, its slot sum chunked (the code),
+  in one ``jnp.sum`` or slot-major (standing wave dx 0.01 m, tanks of 10k and 40k).
+* ``small_preconditioner``: Jacobi against multigrid on the standing wave at 605-1,754
+  particles (where ``auto`` switches).
+
     python benchmarks/profile.py                 # everything, about 35 min on 2 cores
     python benchmarks/profile.py --only breakdown_multigrid --sizes 2.5k,5k
 """
@@ -257,7 +262,7 @@ def layout(repeats: int) -> list[dict]:
     import jax
     import jax.numpy as jnp
 
-    from mpsjax import Config, Params, operators, pressure, scenes
+    from mpsjax import Config, operators, pressure, scenes
     from mpsjax.step import Model
 
     rows, calls, values = [], {}, {}

@@ -173,6 +173,8 @@ def calibrate(
             raise ConfigError(f"params.{n}", "must be > 0 to be calibrated (it is optimised in log space)")
     if not iters >= 1:
         raise ConfigError("iters", f"must be >= 1, got {iters}")
+    if members < 1:
+        raise ConfigError("members", f"must be >= 1, got {members}")
     if members > 1 and not perturbation > 0:
         raise ConfigError("perturbation", "must be > 0 for an ensemble loss (members > 1): identical members "
                                           "average to the single-member loss")
@@ -221,7 +223,7 @@ def calibrate(
     best_params = with_theta(thetas[int(np.argmin(losses))])
     result = Calibration(names=names, initial_params={n: float(getattr(params, n)) for n in names},
                          params={n: float(getattr(best_params, n)) for n in names}, loss_history=losses,
-                         gradient_history=grads_log, horizon=horizon, members=max(members, 1),
+                         gradient_history=grads_log, horizon=horizon, members=members,
                          perturbation=perturbation if members > 1 else 0.0)
     result.validation = validate(scene, config, params, best_params, horizon, validate_horizon or 3 * horizon,
                                  capacity, loss)

@@ -32,6 +32,7 @@ import numpy as np
 from jaxtyping import Array, Bool, Int
 
 from .config import Config, ConfigError, Params
+from .operators import FLUID
 from .scene import Scene
 from .simulation import CFL, CG_FAILED, NONFINITE, OK, OUT_OF_DOMAIN, OVERFLOW, REASONS, SimulationError, validate
 from .step import Model, State, StepInfo
@@ -172,8 +173,6 @@ def perturbed_states(roll: Rollout, members: int, perturbation: float, seed: int
     particle spacings per coordinate (walls and velocities unchanged): the perturbed
     initial states of an ensemble-averaged loss (:func:`mpsjax.calibrate` ``members``).
     Host-side (numpy ``default_rng(seed)``), so the same seed gives the same members."""
-    from .operators import FLUID
-
     if members < 1:
         raise ConfigError("members", f"must be >= 1, got {members}")
     if not perturbation >= 0:
