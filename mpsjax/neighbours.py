@@ -127,3 +127,11 @@ def make(domain_lo, domain_hi, radius: float, skin: float, capacity_multiplier: 
 def rebuilt(old: partition.NeighborList, new: partition.NeighborList):
     """Whether ``update`` rebuilt the list (its reference positions changed)."""
     return jnp.any(old.reference_position != new.reference_position)
+
+
+def flag_overflow(nbrs: partition.NeighborList, overflow) -> partition.NeighborList:
+    """``nbrs`` with its (sticky) overflow bit also set where ``overflow`` holds: a packed
+    copy of the list (:meth:`mpsjax.operators.Pairs.compacted`) ran out of slots, so the
+    driver reallocates, and the packed copies grow with the list."""
+    code = partition.PartitionErrorCode.NEIGHBOR_LIST_OVERFLOW
+    return dataclasses.replace(nbrs, error=nbrs.error.update(code, overflow))

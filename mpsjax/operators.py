@@ -58,6 +58,66 @@ class Pairs(eqx.Module):
         r_safe = jnp.where(inside, self.r, radius)
         return jnp.where(inside, fn(kernel, r_safe, radius), 0.0)
 
+    def compacted(self, radius, slots: int) -> tuple["Pairs", Bool[Array, ""]]:
+        """The pairs closer than ``radius``, packed into the first ``slots`` slots of each
+        row in their order here, and whether some row held more (then the rest are lost:
+        the caller reports it as a neighbour-list overflow).
+
+        The neighbour list reaches the largest operator radius plus a skin, so an operator
+        of a shorter radius summed over it mostly sums zeros: with the default radii, 45
+        slots hold the 12 lattice neighbours within ``re_pnd`` = 2.1 l0 and the 28 within
+        ``re_lap`` = 3.1 l0. A packed copy made once per set of positions lets every pair
+        sum of that radius, and every CG product, sweep only the slots that can be
+        non-zero. The geometry is gathered from this one, so it stays differentiable in
+        the positions. A sum over the packed slots is the same sum in the same order,
+        grouped differently in :func:`slot_sum`: results change by rounding only.
+        """
+        n, m = self.j.shape
+        if slots >= m:
+            return self, jnp.asarray(False)
+        source = _set_slots(self.within(radius), slots)
+        filled = source < m
+        source = jnp.minimum(source, m - 1)
+        packed = Pairs(
+            j=jnp.where(filled, jnp.take_along_axis(self.j, source, axis=1), 0),
+            valid=filled,
+            dx=jnp.where(filled[..., None], jnp.take_along_axis(self.dx, source[..., None], axis=1), 0.0),
+            r=jnp.where(filled, jnp.take_along_axis(self.r, source, axis=1), 1.0),
+        )
+        count = slot_sum(self.within(radius).astype(jnp.int32))
+        return packed, jnp.max(count) > slots
+
+
+def _set_slots(inside: Bool[Array, "n m"], slots: int) -> Int[Array, "n k"]:
+    """Per row, the indices of the first ``slots`` true entries of ``inside`` in order,
+    then ``m`` (none left).
+
+    Each row's mask is held as bits of 32-bit words and the lowest set bit is taken off
+    ``slots`` times (its index: the population count below it). Every operation is
+    element-wise on rows, so XLA fuses it into one pass: 0.5 ms at 5,920 x 45 against
+    3.0 ms for a cumulative sum and a scatter and 2.4 ms for a sort (2-core EPYC,
+    2026-12-22).
+    """
+    n, m = inside.shape
+    words = []
+    for start in range(0, m, 32):
+        chunk = inside[:, start:start + 32]
+        bit = jnp.left_shift(jnp.uint32(1), jnp.arange(chunk.shape[1], dtype=jnp.uint32))
+        words.append(jnp.sum(jnp.where(chunk, bit, jnp.uint32(0)), axis=1, dtype=jnp.uint32))
+    one = jnp.uint32(1)
+    columns = []
+    for _ in range(slots):
+        source = jnp.full((n,), m, jnp.int32)
+        taken = jnp.zeros((n,), bool)
+        for w, word in enumerate(words):
+            use = ~taken & (word != 0)
+            lowest = word & (~word + one)
+            source = jnp.where(use, jax.lax.population_count(lowest - one).astype(jnp.int32) + 32 * w, source)
+            words[w] = jnp.where(use, word & (word - one), word)
+            taken = taken | use
+        columns.append(source)
+    return jnp.stack(columns, axis=1)
+
 
 def pairs(position: Float[Array, "n 2"], idx: Int[Array, "n m"]) -> Pairs:
     """Pair geometry from a jax-md ``Dense`` neighbour index (padding = ``n``)."""

@@ -29,6 +29,8 @@ are off are never traced.
 from __future__ import annotations
 
 import dataclasses
+import math
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -147,6 +149,33 @@ class Model:
         return self.search.allocate(state.position, capacity)
 
     # ------------------------------------------------------------------ pieces
+
+    def packed_slots(self, capacity: int) -> tuple[int, int]:
+        """Slots of the packed pair lists within ``max(re_pnd, re_grad)`` and within
+        ``re_lap``, for a neighbour list of ``capacity`` slots: ``capacity`` times the share
+        of the lattice neighbours within the list's cutoff that lie within each radius, so
+        each packed list keeps the margin of the neighbour list over its lattice count
+        (``capacity_multiplier``; default radii, 45 slots: 15 and 35)."""
+        c, l0, kernel = self.config, self.l0, self.config.schemes.kernel
+        lattice = lambda radius: kernels.lattice_reference(kernel, radius, l0).neighbours  # noqa: E731
+        share = capacity / lattice(self.search.cutoff)
+        near = max(c.re_pnd, c.re_grad) * l0
+        return int(math.ceil(share * lattice(near))), int(math.ceil(share * lattice(c.re_lap * l0)))
+
+    def _packed_pairs(self, pr: operators.Pairs):
+        """``pr`` packed within ``max(re_pnd, re_grad)`` and within ``re_lap``
+        (:meth:`mpsjax.operators.Pairs.compacted`: sums over them sweep only the slots that
+        can be non-zero), and whether either ran out of slots."""
+        c = self.config
+        near_slots, lap_slots = self.packed_slots(pr.j.shape[1])
+        near, lap = max(c.re_pnd, c.re_grad) * self.l0, c.re_lap * self.l0
+        if near <= lap:  # the shorter radius packed from the longer one's copy
+            pr_lap, crowded_lap = pr.compacted(lap, lap_slots)
+            pr_near, crowded_near = pr_lap.compacted(near, near_slots)
+        else:
+            pr_near, crowded_near = pr.compacted(near, near_slots)
+            pr_lap, crowded_lap = pr_near.compacted(lap, lap_slots)
+        return pr_near, pr_lap, crowded_near | crowded_lap
 
     def _weights(self, pr: operators.Pairs, radius, fn=kernels.weight, mask=None):
         return pr.kernel(self.config.schemes.kernel, radius, fn, mask)
@@ -340,10 +369,11 @@ class Model:
 
         # 3. at r*
         nbrs = self.search.update(position_star, nbrs)
-        ps = operators.pairs(position_star, nbrs.idx)
-        non_dummy_j = non_dummy[ps.j]
+        # the pairs within re_pnd/re_grad (ps) and within re_lap (ps_lap), packed
+        ps, ps_lap, crowded = self._packed_pairs(operators.pairs(position_star, nbrs.idx))
+        nbrs = neighbours.flag_overflow(nbrs, crowded)
         n_star = operators.number_density(self._weights(ps, re_pnd))
-        surface = self._surface(ps, n_star, kind)
+        surface = self._surface(ps_lap, n_star, kind)
         unknown = non_dummy & ~surface
 
         # 4. PPE
@@ -370,9 +400,9 @@ class Model:
             # in the range of G (measured: a tank at rest held at 0.70 rho g H)
             kappa = self.ref_pnd.kappa
             unknown = ~surface
-            coefficient = self._laplacian_coefficient(ps, None)
+            coefficient = self._laplacian_coefficient(ps_lap, None)
             operator = projection.assemble(ps, dw_over_r, fluid, unknown, kappa * n0, coefficient,
-                                           params.projection_stabilisation)
+                                           params.projection_stabilisation, laplacian_j=ps_lap.j)
             laplacian_operator, unknown = operator.laplacian, operator.unknown
             # incremental: solve the stabilised operator for the change of pressure, p = p^k + dp,
             # with the defect of the exact system, so the stabilisation acts on dp only (a
@@ -382,9 +412,9 @@ class Model:
             rhs = jnp.where(unknown, -source / kappa - operator.exact(offset), 0.0)
             guess = jnp.zeros_like(offset)
         else:
-            coefficient = self._laplacian_coefficient(ps, non_dummy_j)
+            coefficient = self._laplacian_coefficient(ps_lap, non_dummy[ps_lap.j])
             operator = laplacian_operator = pressure.assemble(
-                ps.j, coefficient, unknown, rho * params.compressibility / dt**2)
+                ps_lap.j, coefficient, unknown, rho * params.compressibility / dt**2)
             rhs = jnp.where(unknown, -source, 0.0)
             offset = 0.0
             guess = state.pressure if c.cg_warm_start else jnp.zeros_like(state.pressure)

@@ -103,9 +103,11 @@ def assemble(
     laplacian_coefficient: Float[Array, "n m"],
     stabilisation=0.0,
     shift=0.0,
+    laplacian_j=None,
 ) -> ProjectionOperator:
     """Build :class:`ProjectionOperator` from the pair geometry, ``c_ij = w'/r`` and the
-    pair coefficients ``K_ij`` of the compact Laplacian.
+    pair coefficients ``K_ij`` of the compact Laplacian, on the neighbour slots
+    ``laplacian_j`` (default: those of ``pairs``).
 
     Diagonal (row ``k`` of ``D`` is ``-s_k`` at ``u_k``, ``s_k = sum_j c_kj r_kj``, and
     ``-c_kj r_kj`` at each neighbour ``u_j``):
@@ -119,7 +121,7 @@ def assemble(
     # an unknown with no moving particle within re (a wall deep in a corner) has an empty row
     # and column: its pressure acts on nothing; it is not solved for (p = 0)
     unknown = unknown & (coupled > 0)
-    laplacian = pressure.assemble(pairs.j, laplacian_coefficient, unknown, 0.0)
+    laplacian = pressure.assemble(pairs.j if laplacian_j is None else laplacian_j, laplacian_coefficient, unknown, 0.0)
     stabilisation = jnp.asarray(stabilisation, coefficient.dtype)
     return ProjectionOperator(
         pairs=pairs, coefficient=coefficient, moves=moves, unknown=unknown, scale=scale,
