@@ -70,7 +70,7 @@ def timed_scan(package: str, args):
     def one(carry, _):
         st, nb = carry
         st, nb, info = model.step(st, nb, params, dt)
-        return (st, nb), info.cg_iterations
+        return (st, nb), (info.cg_iterations, info.overflow)
 
     run = jax.jit(lambda st, nb: jax.lax.scan(one, (st, nb), None, length=args.steps))
     t0 = time.perf_counter()
@@ -102,9 +102,11 @@ def main() -> None:
     for _ in range(args.rounds):
         for r in runs.values():
             t0 = time.perf_counter()
-            r["carry"], iterations = jax.block_until_ready(r["run"](*r["carry"]))
+            r["carry"], (iterations, overflow) = jax.block_until_ready(r["run"](*r["carry"]))
             r["times"].append((time.perf_counter() - t0) / args.steps)
             r["cg"] = float(np.mean(np.asarray(iterations)))
+            if np.any(np.asarray(overflow)):  # the scan has no reallocation: it would go on with pairs lost
+                sys.exit(f"{r['revision']}: the neighbour list overflowed; rerun with a larger capacity_multiplier")
     machine, device = machine_info()
     row = {"date": time.strftime("%Y-%m-%d %H:%M"), "machine": machine, "device": device, "scene": args.scene,
            "dx": args.dx, "dt": args.dt, "schemes": config.schemes.label, "particles": particles,

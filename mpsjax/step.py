@@ -152,15 +152,20 @@ class Model:
 
     def packed_slots(self, capacity: int) -> tuple[int, int]:
         """Slots of the packed pair lists within ``max(re_pnd, re_grad)`` and within
-        ``re_lap``, for a neighbour list of ``capacity`` slots: ``capacity`` times the share
-        of the lattice neighbours within the list's cutoff that lie within each radius, so
-        each packed list keeps the margin of the neighbour list over its lattice count
-        (``capacity_multiplier``; default radii, 45 slots: 15 and 35)."""
+        ``re_lap``, for a neighbour list of ``capacity`` slots.
+
+        The lattice count ``N(r)`` within each radius plus the list's own spare slots over
+        its lattice count ``N_c`` scaled by ``sqrt(N(r) / N_c)``: the count within a radius
+        of a disordered flow scatters like ``sqrt(N)`` about the lattice's. Measured maxima
+        on the standing wave (dx 0.02 m, 300 steps): 17 within 2.1 l0 (lattice 12), 34
+        within 3.1 l0 (28), and 44 within the 3.6 l0 cutoff (36) on the dx 0.01 m settling
+        wave. Default radii, 45 slots: 18 and 36."""
         c, l0, kernel = self.config, self.l0, self.config.schemes.kernel
         lattice = lambda radius: kernels.lattice_reference(kernel, radius, l0).neighbours  # noqa: E731
-        share = capacity / lattice(self.search.cutoff)
-        near = max(c.re_pnd, c.re_grad) * l0
-        return int(math.ceil(share * lattice(near))), int(math.ceil(share * lattice(c.re_lap * l0)))
+        full = lattice(self.search.cutoff)
+        spare = max(capacity - full, 0)
+        slots = lambda radius: min(capacity, int(math.ceil(lattice(radius) + spare * math.sqrt(lattice(radius) / full))))  # noqa: E731
+        return slots(max(c.re_pnd, c.re_grad) * l0), slots(c.re_lap * l0)
 
     def _packed_pairs(self, pr: operators.Pairs):
         """``pr`` packed within ``max(re_pnd, re_grad)`` and within ``re_lap``
