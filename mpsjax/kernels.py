@@ -108,14 +108,20 @@ class LatticeReference:
         return 1.0 / self.hl_normalisation
 
 
+def lattice_distances(re: float, l0: float) -> np.ndarray:
+    """Distances of the points of a 2-D square lattice of spacing ``l0`` within ``re`` of
+    one of its points (itself excluded)."""
+    m = int(math.ceil(re / l0)) + 1
+    i, j = np.meshgrid(np.arange(-m, m + 1), np.arange(-m, m + 1), indexing="ij")
+    r = l0 * np.hypot(i, j).ravel()
+    return r[(r > 0) & (r < re)]
+
+
 def lattice_reference(kernel: KernelName, re: float, l0: float) -> LatticeReference:
     """Sum the kernel over a 2-D square lattice of spacing ``l0`` around the origin."""
     if kernel not in KERNELS:
         raise ValueError(f"kernel must be one of {KERNELS}, got {kernel!r}")
-    m = int(math.ceil(re / l0)) + 1
-    i, j = np.meshgrid(np.arange(-m, m + 1), np.arange(-m, m + 1), indexing="ij")
-    r = l0 * np.hypot(i, j).ravel()
-    r = r[(r > 0) & (r < re)]
+    r = lattice_distances(re, l0)
     w = np.asarray(weight(kernel, r, re))
     dw = np.asarray(weight_derivative(kernel, r, re))
     k_hl = np.asarray(higher_order_laplacian_kernel(kernel, r, re))

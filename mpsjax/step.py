@@ -160,8 +160,8 @@ class Model:
         on the standing wave (dx 0.02 m, 300 steps): 17 within 2.1 l0 (lattice 12), 34
         within 3.1 l0 (28), and 44 within the 3.6 l0 cutoff (36) on the dx 0.01 m settling
         wave. Default radii, 45 slots: 18 and 36."""
-        c, l0, kernel = self.config, self.l0, self.config.schemes.kernel
-        lattice = lambda radius: kernels.lattice_reference(kernel, radius, l0).neighbours  # noqa: E731
+        c, l0 = self.config, self.l0
+        lattice = lambda radius: kernels.lattice_distances(radius, l0).size  # noqa: E731
         full = lattice(self.search.cutoff)
         spare = max(capacity - full, 0)
         slots = lambda radius: min(capacity, int(math.ceil(lattice(radius) + spare * math.sqrt(lattice(radius) / full))))  # noqa: E731

@@ -1,5 +1,6 @@
 """Operator tests on square lattices (docs/numerics.md section 5)."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -67,6 +68,40 @@ def test_density_rate_is_exact_derivative_of_pnd(kernel):
 
     fd = (pnd(pos + h * u) - pnd(pos - h * u)) / (2 * h)
     np.testing.assert_allclose(np.asarray(rate), np.asarray(fd), rtol=1e-6, atol=1e-6)  # O(h^2) FD error
+
+
+def test_packed_pairs_give_the_sums_and_gradients_of_the_full_list():
+    """A packed copy holds the same pairs in the same order: the PND, the Laplacian and the
+    PND's gradient in the positions agree with the full list's to rounding (1e-12); the
+    jittered lattice moves the counts off the lattice's, so the packing is exercised."""
+    pos, pr, c, idx = lattice_pairs(jitter=0.3, seed=3)
+    re_pnd, re_lap = 2.1 * L0, 3.1 * L0
+    counts = np.asarray(jnp.sum(pr.within(re_lap), axis=1))
+    packed, crowded = pr.compacted(re_lap, int(counts.max()))
+    assert packed.j.shape[1] < pr.j.shape[1] and not bool(crowded)
+    for radius in (re_pnd, re_lap):
+        np.testing.assert_allclose(np.asarray(operators.number_density(packed.kernel("standard", radius))),
+                                   np.asarray(operators.number_density(pr.kernel("standard", radius))), rtol=1e-12)
+    field = jnp.sin(50 * pos[:, 0]) * pos[:, 1]
+    ref = kernels.lattice_reference("standard", re_lap, L0)
+    np.testing.assert_allclose(
+        np.asarray(operators.laplacian(packed, field, packed.kernel("standard", re_lap), ref.n0, ref.lam)),
+        np.asarray(operators.laplacian(pr, field, pr.kernel("standard", re_lap), ref.n0, ref.lam)), rtol=1e-12, atol=1e-9)
+
+    def total_pnd(p, pack):
+        full = operators.pairs(p, idx)
+        pairs = full.compacted(re_pnd, int(counts.max()))[0] if pack else full
+        return jnp.sum(operators.number_density(pairs.kernel("standard", re_pnd)) ** 2)
+
+    np.testing.assert_allclose(np.asarray(jax.grad(total_pnd)(pos, True)), np.asarray(jax.grad(total_pnd)(pos, False)),
+                               rtol=1e-10, atol=1e-12)
+
+
+def test_packed_pairs_report_a_row_that_does_not_fit():
+    pos, pr, c, idx = lattice_pairs(jitter=0.3, seed=3)
+    most = int(np.asarray(jnp.sum(pr.within(2.1 * L0), axis=1)).max())
+    assert not bool(pr.compacted(2.1 * L0, most)[1])
+    assert bool(pr.compacted(2.1 * L0, most - 1)[1])
 
 
 def _still_block_model(schemes):
