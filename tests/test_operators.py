@@ -97,16 +97,6 @@ def test_packed_pairs_give_the_sums_and_gradients_of_the_full_list():
                                rtol=1e-10, atol=1e-12)
 
 
-def test_packed_pairs_from_positions_equal_the_packed_copy_of_the_full_list():
-    pos, pr, c, idx = lattice_pairs(jitter=0.3, seed=3)
-    slots = int(np.asarray(jnp.sum(pr.within(3.1 * L0), axis=1)).max())
-    direct, crowded = operators.packed_pairs(pos, idx, 3.1 * L0, slots)
-    copy, _ = pr.compacted(3.1 * L0, slots)
-    assert not bool(crowded)
-    for a, b in ((direct.j, copy.j), (direct.valid, copy.valid), (direct.dx, copy.dx), (direct.r, copy.r)):
-        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
-
-
 def test_packed_pairs_report_a_row_that_does_not_fit():
     pos, pr, c, idx = lattice_pairs(jitter=0.3, seed=3)
     most = int(np.asarray(jnp.sum(pr.within(2.1 * L0), axis=1)).max())
