@@ -119,20 +119,6 @@ def _set_slots(inside: Bool[Array, "n m"], slots: int) -> Int[Array, "n k"]:
     return jnp.stack(columns, axis=1)
 
 
-def packed_pairs(position: Float[Array, "n 2"], idx: Int[Array, "n m"], radius, slots: int
-                 ) -> tuple[Pairs, Bool[Array, ""]]:
-    """:func:`pairs` of the neighbours closer than ``radius``, packed into ``slots`` slots
-    per row (as :meth:`Pairs.compacted`), and whether some row held more; the geometry of
-    the whole list is not kept, only its mask, so XLA fuses it into the packing."""
-    n, m = idx.shape
-    if slots >= m:
-        return pairs(position, idx), jnp.asarray(False)
-    inside = pairs(position, idx).within(radius)
-    source = _set_slots(inside, slots)
-    packed = jnp.where(source < m, jnp.take_along_axis(idx, jnp.minimum(source, m - 1), axis=1), n)
-    return pairs(position, packed), jnp.max(slot_sum(inside.astype(jnp.int32))) > slots
-
-
 def pairs(position: Float[Array, "n 2"], idx: Int[Array, "n m"]) -> Pairs:
     """Pair geometry from a jax-md ``Dense`` neighbour index (padding = ``n``)."""
     n = position.shape[0]

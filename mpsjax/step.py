@@ -167,18 +167,18 @@ class Model:
         slots = lambda radius: min(capacity, int(math.ceil(lattice(radius) + spare * math.sqrt(lattice(radius) / full))))  # noqa: E731
         return slots(max(c.re_pnd, c.re_grad) * l0), slots(c.re_lap * l0)
 
-    def _packed_pairs(self, position, idx):
-        """The pairs within ``max(re_pnd, re_grad)`` and within ``re_lap``, each packed
-        (:func:`mpsjax.operators.packed_pairs`: sums over them sweep only the slots that
+    def _packed_pairs(self, pr: operators.Pairs):
+        """``pr`` packed within ``max(re_pnd, re_grad)`` and within ``re_lap``
+        (:meth:`mpsjax.operators.Pairs.compacted`: sums over them sweep only the slots that
         can be non-zero), and whether either ran out of slots."""
         c = self.config
-        near_slots, lap_slots = self.packed_slots(idx.shape[1])
+        near_slots, lap_slots = self.packed_slots(pr.j.shape[1])
         near, lap = max(c.re_pnd, c.re_grad) * self.l0, c.re_lap * self.l0
         if near <= lap:  # the shorter radius packed from the longer one's copy
-            pr_lap, crowded_lap = operators.packed_pairs(position, idx, lap, lap_slots)
+            pr_lap, crowded_lap = pr.compacted(lap, lap_slots)
             pr_near, crowded_near = pr_lap.compacted(near, near_slots)
         else:
-            pr_near, crowded_near = operators.packed_pairs(position, idx, near, near_slots)
+            pr_near, crowded_near = pr.compacted(near, near_slots)
             pr_lap, crowded_lap = pr_near.compacted(lap, lap_slots)
         return pr_near, pr_lap, crowded_near | crowded_lap
 
@@ -375,7 +375,7 @@ class Model:
         # 3. at r*
         nbrs = self.search.update(position_star, nbrs)
         # the pairs within re_pnd/re_grad (ps) and within re_lap (ps_lap), packed
-        ps, ps_lap, crowded = self._packed_pairs(position_star, nbrs.idx)
+        ps, ps_lap, crowded = self._packed_pairs(operators.pairs(position_star, nbrs.idx))
         nbrs = neighbours.flag_overflow(nbrs, crowded)
         n_star = operators.number_density(self._weights(ps, re_pnd))
         surface = self._surface(ps_lap, n_star, kind)
