@@ -46,6 +46,8 @@ function below, each selectable with ``--only``:
   in one ``jnp.sum`` or slot-major (standing wave dx 0.01 m, tanks of 10k and 40k).
 * ``small_preconditioner``: Jacobi against multigrid on the standing wave at 605-1,754
   particles (where ``auto`` switches).
+* ``kernels``: where one step's time goes, per part of the step and per fused kernel, from
+  a ``jax.profiler`` trace (standing wave dx 0.01 m, tanks of 2.5k, 10k, 40k particles).
 
     python benchmarks/profile.py                 # everything, about 35 min on 2 cores
     python benchmarks/profile.py --only breakdown_multigrid --sizes 2.5k,5k
@@ -380,6 +382,117 @@ def neighbour_format(repeats: int) -> list[dict]:
     return rows
 
 
+# the step's parts for ``kernels``: (owner, attribute, part); a kernel is charged to the
+# outermost part it was traced in, and to "CG iterations" inside the CG's while loop
+PARTS = (("mpsjax.pressure", "solve", "PPE solve"), ("mpsjax.multigrid:Multigrid", "build", "multigrid build"),
+         ("mpsjax.step:Model", "_packed_pairs", "packed pairs"), ("mpsjax.operators", "pairs", "pair geometry"),
+         ("mpsjax.step:Model", "_pressure_gradient", "pressure gradient, GC"),
+         ("mpsjax.schemes.stabilisation", "ds_displacement", "DS"), ("mpsjax.schemes.stabilisation", "ds_contact_velocity", "DS"),
+         ("mpsjax.operators", "density_rate", "HS rate"), ("mpsjax.operators", "laplacian", "viscosity"),
+         ("mpsjax.step:Model", "_laplacian_coefficient", "PPE assembly"), ("mpsjax.pressure", "assemble", "PPE assembly"),
+         ("mpsjax.schemes.projection", "assemble", "PPE assembly"), ("mpsjax.step:Model", "_surface", "free surface"),
+         ("mpsjax.step:Model", "_info", "step report"))
+
+
+def _scope_parts():
+    """Wrap each of :data:`PARTS` in a ``jax.named_scope`` (the trace's kernels carry it in
+    their metadata); returns the undo."""
+    import functools
+    import importlib
+
+    undo = []
+    for target, name, part in PARTS:
+        module, _, cls = target.partition(":")
+        owner = importlib.import_module(module)
+        owner = getattr(owner, cls) if cls else owner
+        raw = owner.__dict__[name] if cls else getattr(owner, name)
+        fn = raw.__func__ if isinstance(raw, classmethod) else raw
+        tag = "part_" + part.replace(" ", "_").replace(",", "")
+
+        def wrapped(*a, _fn=fn, _tag=tag, **k):
+            with jax.named_scope(_tag):
+                return _fn(*a, **k)
+
+        functools.update_wrapper(wrapped, fn)
+        setattr(owner, name, classmethod(wrapped) if isinstance(raw, classmethod) else wrapped)
+        undo.append((owner, name, raw))
+    return lambda: [setattr(o, n, r) for o, n, r in reversed(undo)]
+
+
+def kernels(steps: int = 10, calls: int = 3) -> list[dict]:
+    """Where one step's time goes, per part and per fused kernel, from a ``jax.profiler``
+    trace of ``calls`` scans of ``steps`` steps: the standing wave at dx 0.01 m (dt 1e-3)
+    and the hydrostatic tank at 2.5k, 10k and 40k particles, default preset. Kernel times
+    are summed from the trace's events; the two cores run some kernels side by side, and
+    the trace adds its own cost, so the traced sum is not the wall time (both recorded)."""
+    import collections
+    import glob
+    import gzip
+    import re
+    import tempfile
+
+    import mpsjax
+    from mpsjax.step import Model
+
+    undo = _scope_parts()
+    rows = []
+    try:
+        cases = [("standing wave dx 0.01", mpsjax.scenes.build("standing-wave", dx=0.01), 1e-3)]
+        cases += [(f"tank {size}", _tank(SIZES[size]), None) for size in ("2.5k", "10k", "40k")]
+        for label, scene, dt in cases:
+            dt = dt or scene.defaults["dt"]
+            model = Model.build(scene, mpsjax.Config(dt=dt, adaptive_dt=False, schemes=mpsjax.Schemes.parse(PRESET)))
+            params = mpsjax.Params()
+
+            def one(carry, _):
+                st, nb = carry
+                st, nb, info = model.step(st, nb, params, dt)
+                return (st, nb), info.cg_iterations
+
+            run = jax.jit(lambda st, nb: jax.lax.scan(one, (st, nb), None, length=steps))
+            state = model.initial_state(scene)
+            carry, _ = jax.block_until_ready(run(state, model.allocate(state)))
+            metadata = dict(re.findall(r"%(\S+) = [^\n]*?op_name=\"([^\"]*)\"", run.lower(*carry).compile().as_text()))
+            wall = []
+            for _ in range(calls):
+                t0 = time.perf_counter()
+                carry, iterations = jax.block_until_ready(run(*carry))
+                wall.append((time.perf_counter() - t0) / steps)
+            folder = tempfile.mkdtemp(prefix="mpsjax_trace_")
+            jax.profiler.start_trace(folder, create_perfetto_trace=True)
+            for _ in range(calls):
+                carry, _ = jax.block_until_ready(run(*carry))
+            jax.profiler.stop_trace()
+            with gzip.open(glob.glob(os.path.join(folder, "**", "*.json.gz"), recursive=True)[0]) as f:
+                events = json.load(f)
+            events = events["traceEvents"] if isinstance(events, dict) else events
+            per_kernel = collections.Counter()
+            for e in events:
+                # control flow (the CG's while, a cond) spans the kernels it runs: not counted
+                if e.get("ph") == "X" and e.get("name") in metadata and not re.match(r"(while|cond|conditional)\b", e["name"]):
+                    per_kernel[e["name"]] += e["dur"] * 1e-3 / (calls * steps)  # ms per step
+            parts = collections.Counter()
+            for name, ms in per_kernel.items():
+                path = metadata[name]
+                tags = re.findall(r"part_(\w+)", path)
+                part = tags[0].replace("_", " ") if tags else "rest of the step"
+                if part == "PPE solve" and path.count("while/body") >= 2:
+                    part = "CG iterations"
+                parts[part] += ms
+            rows.append({"case": label, "particles": scene.n, "slots": int(carry[1].idx.shape[1]),
+                         "cg_iterations_mean": float(np.mean(np.asarray(iterations))),
+                         "wall_ms_per_step": 1e3 * min(wall), "traced_ms_per_step": sum(per_kernel.values()),
+                         "kernels_per_step": sum(1 for e in events if e.get("ph") == "X" and e.get("name") in per_kernel)
+                         / (calls * steps),
+                         "parts_ms_per_step": dict(parts.most_common()),
+                         "top_kernels": [{"kernel": k, "ms_per_step": v, "op": metadata[k][-80:]}
+                                         for k, v in per_kernel.most_common(8)]})
+            print(json.dumps({k: v for k, v in rows[-1].items() if k != "top_kernels"}), flush=True)
+    finally:
+        undo()
+    return rows
+
+
 def write_markdown(results: dict, path: str) -> None:
     m = results["machine"]
     measured = results.get("measured_on", {})
@@ -457,6 +570,22 @@ def write_markdown(results: dict, path: str) -> None:
                   f"{r['cg_iterations_max']} | {r['particle_steps_per_second']:.3g} | {r['compile_time_s']:.1f} |"
                   for r in results["small_preconditioner"] if "error" not in r]
         lines.append("")
+    if "kernels" in results:
+        rows = results["kernels"]
+        parts = sorted({p for r in rows for p in r["parts_ms_per_step"]}, key=lambda p: -rows[0]["parts_ms_per_step"].get(p, 0))
+        lines += [f"## Where one step's time goes ({PRESET}, ms per step, `jax.profiler` trace)", "",
+                  *on("kernels"),
+                  "Kernel times summed from the trace (the two cores run some kernels side by side, and "
+                  "the trace costs time, so the sum is not the wall time).", "",
+                  "| part | " + " | ".join(f"{r['case']} ({r['particles']:,})" for r in rows) + " |",
+                  "|---|" + "---|" * len(rows)]
+        for key, label in (("wall_ms_per_step", "wall time per step (untraced)"),
+                           ("traced_ms_per_step", "kernel time summed"), ("kernels_per_step", "kernels per step"),
+                           ("cg_iterations_mean", "CG iteration count")):
+            lines.append(f"| {label} | " + " | ".join(f"{r[key]:.3g}" for r in rows) + " |")
+        for part in parts:
+            lines.append(f"| {part} | " + " | ".join(f"{r['parts_ms_per_step'].get(part, 0):.2f}" for r in rows) + " |")
+        lines.append("")
     with open(path, "w") as f:
         f.write("\n".join(lines))
 
@@ -492,7 +621,7 @@ def plot(results: dict, path: str, title: str) -> None:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--only", default="breakdown_multigrid,breakdown_jacobi,cg_variants,cg_tol,dtype,skin,format,"
-                                      "layout,small_preconditioner")
+                                      "layout,small_preconditioner,kernels")
     ap.add_argument("--sizes", default=",".join(SIZES))
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--out", default=os.path.join(HERE, "results", "profile.json"))
@@ -529,7 +658,8 @@ def main() -> int:
     for name, fn in (("cg_variants", lambda: cg_variants(args.runs_dir)), ("cg_tol", lambda: cg_tolerance(args.runs_dir)), ("dtype", lambda: dtype(args.runs_dir)),
                      ("skin", skin), ("format", lambda: neighbour_format(args.repeats)),
                      ("layout", lambda: layout(args.repeats)),
-                     ("small_preconditioner", lambda: small_preconditioner(args.runs_dir))):
+                     ("small_preconditioner", lambda: small_preconditioner(args.runs_dir)),
+                     ("kernels", kernels)):
         if name in only:
             results[name] = fn()
             measured[name] = stamp
