@@ -161,10 +161,13 @@ class Model:
         within 3.1 l0 (28), and 44 within the 3.6 l0 cutoff (36) on the dx 0.01 m settling
         wave. Default radii, 45 slots: 18 and 36."""
         c, l0 = self.config, self.l0
-        lattice = lambda radius: kernels.lattice_distances(radius, l0).size  # noqa: E731
-        full = lattice(self.search.cutoff)
+        full = kernels.lattice_distances(self.search.cutoff, l0).size
         spare = max(capacity - full, 0)
-        slots = lambda radius: min(capacity, int(math.ceil(lattice(radius) + spare * math.sqrt(lattice(radius) / full))))  # noqa: E731
+
+        def slots(radius: float) -> int:
+            count = kernels.lattice_distances(radius, l0).size
+            return min(capacity, int(math.ceil(count + spare * math.sqrt(count / full))))
+
         return slots(max(c.re_pnd, c.re_grad) * l0), slots(c.re_lap * l0)
 
     def _packed_pairs(self, pr: operators.Pairs):
