@@ -75,7 +75,7 @@ class Pairs(eqx.Module):
         n, m = self.j.shape
         if slots >= m:
             return self, jnp.asarray(False)
-        source = _set_slots(self.within(radius), slots)
+        source, crowded = _set_slots(self.within(radius), slots)
         filled = source < m
         source = jnp.minimum(source, m - 1)
         packed = Pairs(
@@ -84,13 +84,12 @@ class Pairs(eqx.Module):
             dx=jnp.where(filled[..., None], jnp.take_along_axis(self.dx, source[..., None], axis=1), 0.0),
             r=jnp.where(filled, jnp.take_along_axis(self.r, source, axis=1), 1.0),
         )
-        count = slot_sum(self.within(radius).astype(jnp.int32))
-        return packed, jnp.max(count) > slots
+        return packed, crowded
 
 
-def _set_slots(inside: Bool[Array, "n m"], slots: int) -> Int[Array, "n k"]:
+def _set_slots(inside: Bool[Array, "n m"], slots: int) -> tuple[Int[Array, "n k"], Bool[Array, ""]]:
     """Per row, the indices of the first ``slots`` true entries of ``inside`` in order,
-    then ``m`` (none left).
+    then ``m`` (none left); and whether some row has true entries left over.
 
     Each row's mask is held as bits of 32-bit words and the lowest set bit is taken off
     ``slots`` times (its index: the population count below it). Every operation is
@@ -116,7 +115,8 @@ def _set_slots(inside: Bool[Array, "n m"], slots: int) -> Int[Array, "n k"]:
             words[w] = jnp.where(use, word & (word - one), word)
             taken = taken | use
         columns.append(source)
-    return jnp.stack(columns, axis=1)
+    left_over = jnp.any(jnp.stack([word != 0 for word in words]))
+    return jnp.stack(columns, axis=1), left_over
 
 
 def pairs(position: Float[Array, "n 2"], idx: Int[Array, "n m"]) -> Pairs:
