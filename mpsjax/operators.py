@@ -87,51 +87,46 @@ class Pairs(eqx.Module):
         return packed, crowded
 
 
-EXTRACTION_UNROLL = 6
-"""Set bits taken off per iteration of :func:`_set_slots`'s loop."""
-
-
 def _set_slots(inside: Bool[Array, "n m"], slots: int) -> tuple[Int[Array, "n k"], Bool[Array, ""]]:
     """Per row, the indices of the first ``slots`` true entries of ``inside`` in order,
     then ``m`` (none left); and whether some row has true entries left over.
 
-    Each row's mask is held as bits of 32-bit words and the lowest set bit is taken off
-    ``slots`` times (its index: the population count below it). Every operation is
-    element-wise on rows, so XLA fuses each iteration into one pass: about 0.5 ms for 36
+    Each row's mask is held as the bits of one unsigned word (64 bits with
+    ``jax_enable_x64``, else 32; several words past that) and the lowest set bit is taken
+    off ``slots`` times: its index is the population count below it, ``word & (word - 1)``
+    clears it, and an empty word gives the word's width (``>= m``: no slot). Every
+    operation is element-wise on rows, so XLA fuses it into one pass: about 0.5 ms for 36
     slots of 45 at 5,920 particles, against 3.0 ms for a cumulative sum and a scatter and
-    2.4 ms for a sort (2-core EPYC, 2026-12-22). The loop takes
-    :data:`EXTRACTION_UNROLL` bits per iteration: unrolled whole, its fused kernel raised
-    the compile time of the standing-wave step by 1-2 s and the process's peak memory by
-    145 MB at any particle count.
+    2.4 ms for a sort (2-core EPYC, 2026-12-22). With two 32-bit words the fused kernel
+    added 1-2 s of compile time and 145 MB of peak memory; a ``lax.scan`` of 6 bits per
+    iteration cut that to 60 MB but made the step 10 % slower.
     """
     n, m = inside.shape
+    dtype, width = (jnp.uint64, 64) if jax.config.jax_enable_x64 else (jnp.uint32, 32)
+    one = jnp.asarray(1, dtype)
     words = []
-    for start in range(0, m, 32):
-        chunk = inside[:, start:start + 32]
-        bit = jnp.left_shift(jnp.uint32(1), jnp.arange(chunk.shape[1], dtype=jnp.uint32))
-        words.append(jnp.sum(jnp.where(chunk, bit, jnp.uint32(0)), axis=1, dtype=jnp.uint32))
-    one = jnp.uint32(1)
-
-    def take(words, _):
-        words = list(words)
-        columns = []
-        for _ in range(EXTRACTION_UNROLL):
-            source = jnp.full((n,), m, jnp.int32)
-            taken = jnp.zeros((n,), bool)
-            for w, word in enumerate(words):
-                use = ~taken & (word != 0)
-                lowest = word & (~word + one)
-                source = jnp.where(use, jax.lax.population_count(lowest - one).astype(jnp.int32) + 32 * w, source)
-                words[w] = jnp.where(use, word & (word - one), word)
-                taken = taken | use
-            columns.append(source)
-        return tuple(words), jnp.stack(columns)
-
-    rounds = -(-slots // EXTRACTION_UNROLL)
-    words, columns = jax.lax.scan(take, tuple(words), None, length=rounds)  # (rounds, unroll, n)
-    source = columns.reshape(rounds * EXTRACTION_UNROLL, n).T
-    left_over = jnp.any(source[:, slots:] < m) | jnp.any(jnp.stack([word != 0 for word in words]))
-    return source[:, :slots], left_over
+    for start in range(0, m, width):
+        chunk = inside[:, start:start + width]
+        bit = jnp.left_shift(one, jnp.arange(chunk.shape[1], dtype=dtype))
+        words.append(jnp.sum(jnp.where(chunk, bit, jnp.asarray(0, dtype)), axis=1, dtype=dtype))
+    columns = []
+    for _ in range(slots):
+        if len(words) == 1:  # the common case: an empty word gives width >= m
+            word = words[0]
+            columns.append(jax.lax.population_count((word & (~word + one)) - one).astype(jnp.int32))
+            words[0] = word & (word - one)
+            continue
+        source = jnp.full((n,), m, jnp.int32)
+        taken = jnp.zeros((n,), bool)
+        for w, word in enumerate(words):
+            use = ~taken & (word != 0)
+            lowest = word & (~word + one)
+            source = jnp.where(use, jax.lax.population_count(lowest - one).astype(jnp.int32) + width * w, source)
+            words[w] = jnp.where(use, word & (word - one), word)
+            taken = taken | use
+        columns.append(source)
+    left_over = jnp.any(jnp.stack([word != 0 for word in words]))
+    return jnp.minimum(jnp.stack(columns, axis=1), m), left_over
 
 
 def pairs(position: Float[Array, "n 2"], idx: Int[Array, "n m"]) -> Pairs:
