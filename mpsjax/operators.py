@@ -77,7 +77,7 @@ class Pairs(eqx.Module):
             return self, jnp.asarray(False)
         source, crowded = _set_slots(self.within(radius), slots)
         filled = source < m
-        source = jnp.minimum(source, m - 1)
+        source = jnp.where(filled, source, 0)  # empty slots gather slot 0, masked out below
         packed = Pairs(
             j=jnp.where(filled, jnp.take_along_axis(self.j, source, axis=1), 0),
             valid=filled,
@@ -89,7 +89,7 @@ class Pairs(eqx.Module):
 
 def _set_slots(inside: Bool[Array, "n m"], slots: int) -> tuple[Int[Array, "n k"], Bool[Array, ""]]:
     """Per row, the indices of the first ``slots`` true entries of ``inside`` in order,
-    then ``m`` (none left); and whether some row has true entries left over.
+    then ``>= m`` (none left); and whether some row has true entries left over.
 
     Each row's mask is held as the bits of one unsigned word (64 bits with
     ``jax_enable_x64``, else 32; several words past that) and the lowest set bit is taken
@@ -126,7 +126,7 @@ def _set_slots(inside: Bool[Array, "n m"], slots: int) -> tuple[Int[Array, "n k"
             taken = taken | use
         columns.append(source)
     left_over = jnp.any(jnp.stack([word != 0 for word in words]))
-    return jnp.minimum(jnp.stack(columns, axis=1), m), left_over
+    return jnp.stack(columns, axis=1), left_over
 
 
 def pairs(position: Float[Array, "n 2"], idx: Int[Array, "n m"]) -> Pairs:

@@ -105,7 +105,7 @@ def test_set_slots_takes_each_rows_true_entries_in_order(m):
     expected = np.full((200, slots), m)
     for i, row in enumerate(inside):
         expected[i, :row.sum()] = np.nonzero(row)[0]
-    np.testing.assert_array_equal(np.asarray(source), expected)
+    np.testing.assert_array_equal(np.minimum(np.asarray(source), m), expected)  # >= m: no entry
     assert not bool(left_over) and bool(operators._set_slots(jnp.asarray(inside), slots - 1)[1])
 
 
