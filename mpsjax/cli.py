@@ -36,6 +36,9 @@ def _solver_options(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--output-every", type=float, default=None, help="frame interval, s (default: the scene's)")
     g.add_argument("--dt", type=float, default=None, help="maximum time step, s (default: the scene's)")
     g.add_argument("--fixed-dt", action="store_true", help="do not adapt dt to the CFL condition")
+    g.add_argument("--seed-settings", action="store_true",
+                   help="the seed study's time step (standing-wave, solitary-wave) instead of the scene's default, "
+                        "to reproduce the study exactly")
     g.add_argument("--budget", action="store_true",
                    help="record the energy budget per mechanism (HDF5 group budget/)")
     for f in dataclasses.fields(Config):
@@ -84,6 +87,13 @@ def build_config(args, scene):
                  collision=False if args.no_collision else None, clamp_negative=False if args.no_clamp else None)
     schemes = Schemes.parse(args.schemes, hl_form=args.hl_form, **{k: v for k, v in given.items() if v is not None})
     values = {k: v for k, v in scene.defaults.items()}
+    if getattr(args, "seed_settings", False):
+        if "seed_dt" not in scene.info:
+            raise ValueError(f"invalid seed_settings: the scene '{scene.name}' is not one of the seed study's "
+                             f"(standing-wave, solitary-wave), so it has no seed settings")
+        if args.dt is not None:
+            raise ValueError("invalid dt: --dt and --seed-settings both set the time step; give one")
+        values["dt"] = scene.info["seed_dt"]
     for key in ("t_end", "output_every", "dt"):
         if getattr(args, key) is not None:
             values[key] = getattr(args, key)

@@ -158,3 +158,28 @@ def test_ensemble_writes_a_run_file_per_member_and_the_summary(tmp_path):
 def test_ensemble_rejects_an_unknown_name_in_one_line(tmp_path):
     _one_line_error(mpsjax("ensemble", "standing-wave", "--dx", "0.05", "--vary", "depthh=0.4,0.5",
                            "--out", str(tmp_path / "e")), "invalid vary", "depthh")
+
+
+@pytest.mark.parametrize("scene, dx, seed_dt", [
+    ("standing-wave", 0.01, 2.5e-4),  # the seed digest, 3.1: particle size 0.010 m, maximum time step 2.5e-4 s
+    ("solitary-wave", 0.005, 2.5e-4),  # 3.2: particle size 0.0050 m, maximum time step 2.5e-4 s
+])
+def test_seed_settings_give_the_seed_study_step(scene, dx, seed_dt):
+    import argparse
+
+    from mpsjax import cli, scenes
+
+    parser = argparse.ArgumentParser()
+    parser.add_argument("scene")
+    args, options = cli._parse(parser, [scene, "--dx", str(dx), "--seed-settings"])
+    config, _ = cli.build_config(args, scenes.build(scene, **options))
+    assert config.dt == seed_dt
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--seed-settings"], ["seed_settings", "hydrostatic"]),  # not a scene of the seed study
+    (["--seed-settings", "--dt", "1e-3"], ["dt", "--seed-settings"]),
+])
+def test_seed_settings_errors_are_one_line(args, words, tmp_path):
+    scene = "hydrostatic" if "--dt" not in args else "standing-wave"
+    _one_line_error(mpsjax("run", scene, "--dx", "0.05", *args, "--out", str(tmp_path / "x.h5")), *words)

@@ -13,6 +13,12 @@ from ..scene import Scene, check_rows, lattice, tank
 from ..theory.solitary import GoringPaddle
 
 
+SEED_DT = 2.5e-4
+"""The seed study's time step at dx = 0.005 m (s); ``info["seed_dt"]`` scales it with dx
+(capped at 1e-3 s) for ``mpsjax run --seed-settings``. The default step, ``0.1 dx`` capped at
+1e-3 s, is twice it: the Courant number stays below 0.02 at dx 0.005 m (measured, default
+preset, 2026-12-22)."""
+
 MIN_ROWS = 5
 """Particle rows the still depth must hold. A solitary wave is a shallow-water wave (its
 horizontal velocity is nearly uniform over the depth, Boussinesq), so fewer rows than
@@ -69,6 +75,7 @@ def solitary_wave(height_ratio: float = 0.3, depth: float = 0.1, length: float =
                      g=g, rho=rho),
         defaults=dict(dt=min(1e-3, 0.1 * dx), t_end=round(t_end, 3), output_every=0.05),
         info=dict(depth=depth, height=H, height_ratio=height_ratio, length=length, celerity=c,
+                  seed_dt=min(SEED_DT * dx / 0.005, 1e-3),
                   kappa=paddle.kappa, stroke=paddle.stroke, paddle_duration=paddle.duration,
                   gauges=xs.tolist()),
     )

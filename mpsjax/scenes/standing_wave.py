@@ -75,7 +75,7 @@ def standing_wave(length: float = 1.0, depth: float = 0.5, amplitude: float = 0.
         options=dict(length=length, depth=depth, amplitude=amplitude, mode=mode, dx=dx, g=g, rho=rho),
         defaults=dict(dt=min(SEED_DT * dx / 0.01, 1e-3), t_end=10.0, output_every=0.02),
         info=dict(length=length, depth=depth, amplitude=amplitude, mode=mode, still_level=still,
-                  period=wave.period,
+                  period=wave.period, seed_dt=min(SEED_DT * dx / 0.01, 1e-3),
                   potential_still=flat_potential_energy(n_fluid, length, dx, rho, g)),
     )
     span = (still - 2 * amplitude - 4 * dx, still + 2 * amplitude + 4 * dx)
