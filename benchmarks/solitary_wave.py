@@ -76,7 +76,7 @@ def main() -> None:
         else:
             proc = subprocess.run(cmd, capture_output=True, text=True)
             line = [ln.strip() for ln in proc.stdout.splitlines() if "particle-steps/s" in ln]
-            row.update(returncode=proc.returncode, summary=line[0] if line else proc.stderr.strip()[-300:],
+            row.update(returncode=proc.returncode, summary=line[0] if line else (proc.stderr.strip().splitlines() or [""])[-1],
                        cpu=machine["cpu"], date=time.strftime("%Y-%m-%d"))
         if os.path.exists(path):
             m = report.report(path)

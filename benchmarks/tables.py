@@ -64,6 +64,13 @@ def convergence(case: str) -> str:
     return "\n".join(lines)
 
 
+def _failure(status: str) -> str:
+    """'failed: CFL violation: ... at step 1135, t = 2.03012 s: ...' -> 'failed: CFL violation at 2.03 s'."""
+    reason = status.split(":")[1].strip() if status.count(":") >= 1 else status
+    at = re.search(r"t = ([0-9.eE+-]+) s", status)
+    return f"failed: {reason}" + (f" at {float(at.group(1)):.2f} s" if at else "")
+
+
 def solver_settings(dx: float) -> str:
     """One row per (preset, dt, cg_tol, dtype) of the standing wave at ``dx``."""
     with open(os.path.join(RESULTS, "solver_settings.json")) as f:
@@ -78,7 +85,7 @@ def solver_settings(dx: float) -> str:
     for r in rows:
         cells = [r["preset"], f"{r['t_end']:g}", f"{r['dt']:g}", f"{r['cg_tol']:g}", r["dtype"]]
         if r.get("returncode"):
-            cells += [f"failed: {r.get('error', '')}"] + ["-"] * (len(head) - 6)
+            cells += [_failure(r.get("status", ""))] + ["-"] * (len(head) - 6)
         else:
             cells += [_number(r.get(k)) for k in ("rms_error_3T", "fit_decay_rate", "energy_retention_profile",
                                                    "settling_over_l0", "cg_iterations_mean", "wall_time_s",

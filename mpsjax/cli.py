@@ -154,6 +154,15 @@ def run_from_args(args, options: dict) -> int:
         print(f"mpsjax run: stopped: {exc}\n  the file {out} keeps everything up to the last good state",
               file=sys.stderr)
         return 3
+    except KeyboardInterrupt:
+        # the chunk in flight is lost; what was flushed before it stays, and the run goes on from there
+        if not os.path.exists(out):
+            print("mpsjax run: interrupted before the first chunk was written", file=sys.stderr)
+            return 130
+        xdmf.write_xdmf(out)
+        print(f"mpsjax run: interrupted; {out} keeps every chunk written before the interrupt: continue with "
+              f"`mpsjax run {args.scene} --resume {out} --t-end T`", file=sys.stderr)
+        return 130
     xdmf.write_xdmf(out)
     st = run.stats
     print(f"  steps {st['steps']}, wall {st['wall_time_s']:.1f} s (compile {st['compile_time_s']:.1f} s), "

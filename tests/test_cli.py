@@ -183,3 +183,38 @@ def test_seed_settings_give_the_seed_study_step(scene, dx, seed_dt):
 def test_seed_settings_errors_are_one_line(args, words, tmp_path):
     scene = "hydrostatic" if "--dt" not in args else "standing-wave"
     _one_line_error(mpsjax("run", scene, "--dx", "0.05", *args, "--out", str(tmp_path / "x.h5")), *words)
+
+
+def test_an_interrupted_run_keeps_its_chunks_and_resumes(tmp_path):
+    """Ctrl-C: exit code 130, one line naming the resume command, and the file keeps every
+    flushed chunk (frames every 0.02 s here), so `--resume` goes on from the last one."""
+    import signal
+    import time
+
+    import h5py
+
+    out = str(tmp_path / "i.h5")
+    at = ARGS.index("--t-end") + 1
+    args = ARGS[:at] + ["60"] + ARGS[at + 1:]  # long enough to be interrupted
+    proc = subprocess.Popen([sys.executable, "-m", "mpsjax.cli", "run", *args, "--out", out],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    frames, deadline = 0, time.monotonic() + 300
+    while frames < 3 and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.5)
+        try:
+            with h5py.File(out, "r", locking=False) as f:
+                frames = len(f["frames/time"])
+        except (OSError, KeyError):
+            pass
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 130, stderr
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and "--resume" in lines[0], stderr
+    with h5py.File(out, "r") as f:
+        kept = float(f["frames/time"][-1])
+    assert kept >= 0.04 - 1e-9  # the 3 frames seen before the interrupt (0, 0.02, 0.04 s)
+    r = mpsjax("run", "hydrostatic", "--resume", out, "--t-end", f"{kept + 0.02:.2f}", "--no-progress")
+    assert r.returncode == 0, r.stderr
+    with h5py.File(out, "r") as f:
+        assert float(f["frames/time"][-1]) == pytest.approx(kept + 0.02, abs=1e-9)

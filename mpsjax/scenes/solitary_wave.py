@@ -16,7 +16,7 @@ from ..theory.solitary import GoringPaddle
 SEED_DT = 2.5e-4
 """The seed study's time step at dx = 0.005 m (s); ``info["seed_dt"]`` scales it with dx
 (capped at 1e-3 s) for ``mpsjax run --seed-settings``. The default step, ``0.1 dx`` capped at
-1e-3 s, is twice it: the Courant number stays below 0.02 at dx 0.005 m (measured, default
+1e-3 s, is twice it: the Courant number stays below 0.04 at dx 0.005 m (measured to 4 s, default
 preset, 2026-12-22)."""
 
 MIN_ROWS = 5
