@@ -17,7 +17,9 @@ study's. 4x it keeps the default preset's 3-period error (rms_error_3T 0.154 aga
 at dx 0.01 m) in a third of the wall time, but at dx 0.02 m over 10 s it keeps 0.003 of the
 wave energy, makes ``MPS-HS`` fail (a particle leaves at 1.24 s) and the presets without GC
 worse (docs/benchmarks.md, "solver_settings.py"); so the default stays, and ``--dt`` is the
-faster choice for the default preset at dx <= 0.01 m."""
+faster choice for the default preset at dx <= 0.01 m only: there 4x makes ``MPS-HS`` worse
+(rms_error_3T 0.58 -> 0.91) and 8x stops four presets on a CFL violation (2026-12-22). It is
+also ``info["seed_dt"]``, the step of ``mpsjax run --seed-settings``."""
 
 MIN_ROWS = 10
 """Particle rows the depth must hold. The wall's and the free surface's kernel supports
@@ -68,14 +70,15 @@ def standing_wave(length: float = 1.0, depth: float = 0.5, amplitude: float = 0.
     position, kind, lo, hi = tank(length, top + 6 * dx, dx, fluid, headroom=top)
     n_fluid = int(np.sum(kind == FLUID))
     still = n_fluid * dx**2 / length
+    seed_dt = min(SEED_DT * dx / 0.01, 1e-3)
     scene = Scene(
         name="standing-wave", position=position, velocity=0 * position, kind=kind, l0=dx,
         domain_lo=lo, domain_hi=hi, rho=rho, g=g,
         velocity_scale=3.0 * amplitude * wave.omega,
         options=dict(length=length, depth=depth, amplitude=amplitude, mode=mode, dx=dx, g=g, rho=rho),
-        defaults=dict(dt=min(SEED_DT * dx / 0.01, 1e-3), t_end=10.0, output_every=0.02),
+        defaults=dict(dt=seed_dt, t_end=10.0, output_every=0.02),
         info=dict(length=length, depth=depth, amplitude=amplitude, mode=mode, still_level=still,
-                  period=wave.period, seed_dt=min(SEED_DT * dx / 0.01, 1e-3),
+                  period=wave.period, seed_dt=seed_dt,
                   potential_still=flat_potential_energy(n_fluid, length, dx, rho, g)),
     )
     span = (still - 2 * amplitude - 4 * dx, still + 2 * amplitude + 4 * dx)
