@@ -155,12 +155,12 @@ def run_from_args(args, options: dict) -> int:
               file=sys.stderr)
         return 3
     except KeyboardInterrupt:
-        # the chunk in flight is lost; what was flushed before it stays, and the run goes on from there
+        # simulate() stops at the end of a chunk (a second Ctrl-C at once): the file ends on a frame
         if not os.path.exists(out):
             print("mpsjax run: interrupted before the first chunk was written", file=sys.stderr)
             return 130
         xdmf.write_xdmf(out)
-        print(f"mpsjax run: interrupted; {out} keeps every chunk written before the interrupt: continue with "
+        print(f"mpsjax run: interrupted; {out} keeps every chunk up to the interrupt: continue with "
               f"`mpsjax run {args.scene} --resume {out} --t-end T`", file=sys.stderr)
         return 130
     xdmf.write_xdmf(out)

@@ -21,7 +21,9 @@ import functools
 import math
 import os
 import shutil
+import signal
 import sys
+import threading
 import time as _time
 from typing import Any
 
@@ -155,6 +157,31 @@ def records_to_numpy(records: StepInfo, count: int) -> dict[str, np.ndarray]:
     return out
 
 
+class _DeferredInterrupt:
+    """Ctrl-C (SIGINT) during a run takes effect at the end of the chunk in flight, once
+    it is written and flushed: the file then ends on a whole chunk and its frame, and
+    ``--resume`` continues from there. A second Ctrl-C interrupts at once. Only the main
+    thread receives signals; elsewhere nothing is installed."""
+
+    def __init__(self):
+        self.requested = False
+        self.previous = None
+        if threading.current_thread() is threading.main_thread():
+            self.previous = signal.getsignal(signal.SIGINT)
+            signal.signal(signal.SIGINT, self._handle)
+
+    def _handle(self, signum, frame):
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        print("mpsjax: interrupt: stopping after the chunk in flight (Ctrl-C again to stop at once)",
+              file=sys.stderr)
+
+    def restore(self) -> None:
+        if self.previous is not None:
+            signal.signal(signal.SIGINT, self.previous)
+
+
 def simulate(
     scene: Scene,
     config: Config | None = None,
@@ -249,6 +276,7 @@ def simulate(
 
     wall_start = _time.perf_counter()
     status_text = "completed"
+    interrupt = _DeferredInterrupt()
     try:
         for t_target in output_times:
             while float(state.time) < t_target - tol_t:
@@ -292,11 +320,14 @@ def simulate(
                                    state.pressure)
                 writer.set_attrs("solver", reallocations=stats["reallocations"], capacity=stats["capacity"])
                 writer.flush()
+            if interrupt.requested:
+                raise KeyboardInterrupt
     except BaseException as exc:
         if status_text == "completed":
             status_text = f"failed: {type(exc).__name__}: {exc}"
         raise
     finally:
+        interrupt.restore()
         if bar is not None:
             bar.close()
         wall = _time.perf_counter() - wall_start

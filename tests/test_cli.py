@@ -186,8 +186,9 @@ def test_seed_settings_errors_are_one_line(args, words, tmp_path):
 
 
 def test_an_interrupted_run_keeps_its_chunks_and_resumes(tmp_path):
-    """Ctrl-C: exit code 130, one line naming the resume command, and the file keeps every
-    flushed chunk (frames every 0.02 s here), so `--resume` goes on from the last one."""
+    """Ctrl-C: the run stops at the end of the chunk in flight (frames every 0.02 s here) with
+    exit code 130 and a last line naming the resume command; the file keeps every chunk, so
+    `--resume` goes on from the last frame."""
     import signal
     import time
 
@@ -210,7 +211,7 @@ def test_an_interrupted_run_keeps_its_chunks_and_resumes(tmp_path):
     _, stderr = proc.communicate(timeout=300)
     assert proc.returncode == 130, stderr
     lines = stderr.strip().splitlines()
-    assert len(lines) == 1 and "--resume" in lines[0], stderr
+    assert len(lines) == 2 and "after the chunk in flight" in lines[0] and "--resume" in lines[1], stderr
     with h5py.File(out, "r") as f:
         kept = float(f["frames/time"][-1])
     assert kept >= 0.04 - 1e-9  # the 3 frames seen before the interrupt (0, 0.02, 0.04 s)
