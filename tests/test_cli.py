@@ -186,7 +186,7 @@ def test_seed_settings_errors_are_one_line(args, words, tmp_path):
 
 
 def test_an_interrupted_run_keeps_its_chunks_and_resumes(tmp_path):
-    """Ctrl-C: the run stops at the end of the chunk in flight (frames every 0.02 s here) with
+    """Ctrl-C: the run stops at the end of the chunk in flight (frames every 0.5 s here) with
     exit code 130 and a last line naming the resume command; the file keeps every chunk, so
     `--resume` goes on from the last frame."""
     import signal
@@ -195,17 +195,19 @@ def test_an_interrupted_run_keeps_its_chunks_and_resumes(tmp_path):
     import h5py
 
     out = str(tmp_path / "i.h5")
-    at = ARGS.index("--t-end") + 1
-    args = ARGS[:at] + ["60"] + ARGS[at + 1:]  # long enough to be interrupted
+    # 600 s of flow (minutes of wall time): still running when the signal comes; chunks of 0.5 s
+    # (a fraction of a second of wall time each), so the file is mostly idle when it is polled
+    args = ["hydrostatic", "--dx", "0.04", "--width", "0.24", "--depth", "0.24", "--t-end", "600",
+            "--output-every", "0.5", "--no-progress"]
     proc = subprocess.Popen([sys.executable, "-m", "mpsjax.cli", "run", *args, "--out", out],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     frames, deadline = 0, time.monotonic() + 300
-    while frames < 3 and time.monotonic() < deadline and proc.poll() is None:
+    while frames < 2 and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.5)
         try:
             with h5py.File(out, "r", locking=False) as f:
                 frames = len(f["frames/time"])
-        except (OSError, KeyError):
+        except (OSError, KeyError):  # not created yet, or caught mid-write
             pass
     proc.send_signal(signal.SIGINT)
     _, stderr = proc.communicate(timeout=300)
@@ -214,8 +216,8 @@ def test_an_interrupted_run_keeps_its_chunks_and_resumes(tmp_path):
     assert len(lines) == 2 and "after the chunk in flight" in lines[0] and "--resume" in lines[1], stderr
     with h5py.File(out, "r") as f:
         kept = float(f["frames/time"][-1])
-    assert kept >= 0.04 - 1e-9  # the 3 frames seen before the interrupt (0, 0.02, 0.04 s)
-    r = mpsjax("run", "hydrostatic", "--resume", out, "--t-end", f"{kept + 0.02:.2f}", "--no-progress")
+    assert kept >= 0.5 - 1e-9  # at least the frame seen before the interrupt
+    r = mpsjax("run", "hydrostatic", "--resume", out, "--t-end", f"{kept + 0.5:.2f}", "--no-progress")
     assert r.returncode == 0, r.stderr
     with h5py.File(out, "r") as f:
-        assert float(f["frames/time"][-1]) == pytest.approx(kept + 0.02, abs=1e-9)
+        assert float(f["frames/time"][-1]) == pytest.approx(kept + 0.5, abs=1e-9)
