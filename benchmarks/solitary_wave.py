@@ -76,7 +76,8 @@ def main() -> None:
         else:
             proc = subprocess.run(cmd, capture_output=True, text=True)
             line = [ln.strip() for ln in proc.stdout.splitlines() if "particle-steps/s" in ln]
-            row.update(returncode=proc.returncode, summary=line[0] if line else (proc.stderr.strip().splitlines() or [""])[-1],
+            last = (proc.stderr.strip().splitlines() or [""])[-1]  # a failed run's one-line reason
+            row.update(returncode=proc.returncode, summary=line[0] if line else last,
                        cpu=machine["cpu"], date=time.strftime("%Y-%m-%d"))
         if os.path.exists(path):
             m = report.report(path)

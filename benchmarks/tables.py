@@ -66,7 +66,7 @@ def convergence(case: str) -> str:
 
 def _failure(status: str) -> str:
     """'failed: CFL violation: ... at step 1135, t = 2.03012 s: ...' -> 'failed: CFL violation at 2.03 s'."""
-    reason = status.split(":")[1].strip() if status.count(":") >= 1 else status
+    reason = status.split(":")[1].strip() if ":" in status else status
     at = re.search(r"t = ([0-9.eE+-]+) s", status)
     return f"failed: {reason}" + (f" at {float(at.group(1)):.2f} s" if at else "")
 

@@ -87,7 +87,7 @@ def build_config(args, scene):
                  collision=False if args.no_collision else None, clamp_negative=False if args.no_clamp else None)
     schemes = Schemes.parse(args.schemes, hl_form=args.hl_form, **{k: v for k, v in given.items() if v is not None})
     values = {k: v for k, v in scene.defaults.items()}
-    if getattr(args, "seed_settings", False):
+    if args.seed_settings:
         if "seed_dt" not in scene.info:
             raise ValueError(f"invalid seed_settings: the scene '{scene.name}' is not one of the seed study's "
                              f"(standing-wave, solitary-wave), so it has no seed settings")
