@@ -166,7 +166,8 @@ def run_from_args(args, options: dict) -> int:
     xdmf.write_xdmf(out)
     st = run.stats
     print(f"  steps {st['steps']}, wall {st['wall_time_s']:.1f} s (compile {st['compile_time_s']:.1f} s), "
-          f"{st['particle_steps_per_second']:.3g} particle-steps/s, neighbour reallocations {st['reallocations']}")
+          f"{st['particle_steps_per_second']:.3g} particle-steps/s, neighbour reallocations {st['reallocations']} "
+          f"(slots {st['capacity']}, packed {st['packed_slots'][0]} and {st['packed_slots'][1]})")
     for line in report.summary_lines(report.report(out)):
         print(line)
     return 0

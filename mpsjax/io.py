@@ -11,7 +11,8 @@ Layout (stable; see README "HDF5 layout"):
 * ``probes/time (S,)`` and ``probes/<name> (S,)`` with attributes ``x`` (and ``y``).
 * ``solver/time``, ``solver/dt``, ``solver/cg_iterations``, ``solver/cg_residual``,
   ``solver/rebuilds`` (1 where the neighbour list was rebuilt), ``solver/courant``,
-  ``solver/surface_particles`` (S,); attributes ``reallocations``, ``capacity``.
+  ``solver/surface_particles`` (S,); attributes ``reallocations`` (of the list or of a
+  packed copy), ``capacity`` (list slots) and ``packed_slots`` (near, Laplacian).
 * ``budget/`` (only with ``Config.budget``): ``budget/time (S,)`` and one dataset per
   mechanism (``gravity``, ``viscosity``, ``collision``, ``pressure``, ``p_min``,
   ``clamp``, ``ds``, ``wall_motion`` as switched on; see :meth:`mpsjax.step.Model._budget`): the mechanical energy

@@ -5,9 +5,10 @@ is split evenly so the chunk lands on it exactly, and never shrinks below half t
 stable step). Between chunks the host
 
 * reallocates the neighbour list on overflow (the count at the chunk's start times
-  ``capacity_multiplier``, at least 1.15x the old capacity) and **redoes the chunk
-  from its starting state** (the overflow flag is sticky: every later step used a
-  truncated list);
+  ``capacity_multiplier``, at least 1.15x the old capacity), or widens the packed copy
+  of it that overflowed (1.15x its slots; the other copy and the list keep theirs), and
+  **redoes the chunk from its starting state** (the overflow flag is sticky: every
+  later step used a truncated list);
 * stops with :class:`SimulationError` on a non-finite value, a particle leaving the
   domain, a CFL violation or a non-converged pressure solve, naming the step and the
   time, after writing the last good state as a frame;
@@ -37,7 +38,8 @@ from .scene import Scene
 from .step import Model, State, StepInfo
 
 GROWTH = 1.15
-"""Least growth of the neighbour capacity on an overflow (see :func:`simulate`)."""
+"""Least growth of the neighbour capacity, or of a packed copy's slots, on an overflow
+(see :func:`simulate`)."""
 
 # status codes returned by a chunk
 OK, NONFINITE, OUT_OF_DOMAIN, CFL, DT_TOO_SMALL, CG_FAILED, OVERFLOW = range(7)
@@ -133,7 +135,7 @@ def _chunk_fn(model: Model, buffer: int):
             dt = remaining / jnp.maximum(n, 1.0)
             new, nb_new, info = model.step(st, nb, params, dt)
             status = jnp.select(
-                [info.overflow, info.nonfinite, info.out_of_domain,
+                [info.overflow | jnp.any(info.crowded), info.nonfinite, info.out_of_domain,
                  (stable < dt_min) & c.adaptive_dt, info.courant > c.courant_max,
                  (info.cg_residual > c.cg_tol) & (info.cg_iterations >= c.cg_maxiter)],
                 [OVERFLOW, NONFINITE, OUT_OF_DOMAIN, DT_TOO_SMALL, CFL, CG_FAILED], OK).astype(jnp.int32)
@@ -254,8 +256,10 @@ def simulate(
     steps: list[dict[str, np.ndarray]] = []
     params_arr = params.astype(model.dtype)
     nbrs = model.allocate(state, capacity)
+    model = dataclasses.replace(model, packed=model.packed_slots(model.lattice_capacity))
     buffer = int(math.ceil(config.output_every / config.dt)) * 2 + 8
-    stats = {"reallocations": 0, "compile_time_s": 0.0, "capacity": int(nbrs.max_occupancy)}
+    stats = {"reallocations": 0, "compile_time_s": 0.0, "capacity": int(nbrs.max_occupancy),
+             "packed_slots": model.packed}
     compiled: dict[int, Any] = {}
 
     if progress is None:
@@ -280,7 +284,7 @@ def simulate(
     try:
         for t_target in output_times:
             while float(state.time) < t_target - tol_t:
-                key = int(nbrs.max_occupancy)
+                key = int(nbrs.max_occupancy), model.packed
                 args = (state, nbrs, params_arr, jnp.asarray(t_target, state.time.dtype))
                 if key not in compiled:
                     t0 = _time.perf_counter()
@@ -289,12 +293,19 @@ def simulate(
                 new_state, new_nbrs, records, count, status = compiled[key](*args)
                 status, count = int(status), int(count)
                 if status == OVERFLOW:
-                    # the count at the chunk's start times capacity_multiplier, and at least
-                    # 15 % more slots than before: every pair sum runs over all slots, so
-                    # the old 1.5x (45 -> 68 at dx 0.01 m, where 55 hold) cost ~20 % per step
-                    nbrs = model.allocate(state, int(math.ceil(GROWTH * nbrs.max_occupancy)))
+                    failed_step = jax.tree_util.tree_map(lambda a: np.asarray(a[count - 1]), records)
+                    if failed_step.overflow:
+                        # the count at the chunk's start times capacity_multiplier, and at least
+                        # 15 % more slots than before: every pair sum runs over all slots, so
+                        # the old 1.5x (45 -> 68 at dx 0.01 m, where 55 hold) cost ~20 % per step
+                        nbrs = model.allocate(state, int(math.ceil(GROWTH * nbrs.max_occupancy)))
+                    else:  # only the packed copies that ran out of slots grow
+                        model = dataclasses.replace(model, packed=tuple(
+                            int(math.ceil(GROWTH * k)) if crowded else k
+                            for k, crowded in zip(model.packed, failed_step.crowded)))
                     stats["reallocations"] += 1
                     stats["capacity"] = int(nbrs.max_occupancy)
+                    stats["packed_slots"] = model.packed
                     continue
                 rec = records_to_numpy(records, count if status == OK else count - 1)
                 steps.append(rec)
@@ -318,7 +329,8 @@ def simulate(
             if writer is not None:
                 writer.write_frame(float(state.time), int(state.step), state.position, state.velocity,
                                    state.pressure)
-                writer.set_attrs("solver", reallocations=stats["reallocations"], capacity=stats["capacity"])
+                writer.set_attrs("solver", reallocations=stats["reallocations"], capacity=stats["capacity"],
+                                 packed_slots=stats["packed_slots"])
                 writer.flush()
             if interrupt.requested:
                 raise KeyboardInterrupt
@@ -335,7 +347,7 @@ def simulate(
         stats["run_time_s"] = wall - stats["compile_time_s"]
         if writer is not None:
             writer.set_attrs("solver", reallocations=stats["reallocations"], capacity=stats["capacity"],
-                             wall_time_s=wall, compile_time_s=stats["compile_time_s"])
+                             packed_slots=stats["packed_slots"], wall_time_s=wall, compile_time_s=stats["compile_time_s"])
             writer.close(status_text)
 
     merged = {k: np.concatenate([s[k] for s in steps]) for k in steps[0]} if steps else {}

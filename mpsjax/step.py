@@ -69,7 +69,8 @@ class StepInfo(eqx.Module):
     max_speed: Float[Array, ""]
     surface_particles: Int[Array, ""]
     rebuilt: Bool[Array, ""]
-    overflow: Bool[Array, ""]
+    overflow: Bool[Array, ""]  # the neighbour list ran out of slots
+    crowded: Bool[Array, " 2"]  # its packed copies (near, Laplacian) ran out of slots
     nonfinite: Bool[Array, ""]
     out_of_domain: Bool[Array, ""]
     gauges: Float[Array, " g"]
@@ -95,6 +96,7 @@ class Model:
     probes: tuple
     motion: object = None  # mpsjax.motion object of the moving walls, or None
     coarse_grids: multigrid.Hierarchy | None = None  # grids of the multigrid preconditioner, if used
+    packed: tuple[int, int] | None = None  # slots of the packed pair lists; None: from the list's capacity
 
     @classmethod
     def build(cls, scene: Scene, config: Config) -> "Model":
@@ -150,16 +152,32 @@ class Model:
 
     # ------------------------------------------------------------------ pieces
 
+    @property
+    def lattice_capacity(self) -> int:
+        """The neighbour slots a square lattice gets: its count within the cutoff times
+        ``capacity_multiplier`` (36 x 1.25 = 45 with the default radii)."""
+        full = kernels.lattice_distances(self.search.cutoff, self.l0).size
+        return int(math.ceil(self.config.capacity_multiplier * full))
+
     def packed_slots(self, capacity: int) -> tuple[int, int]:
         """Slots of the packed pair lists within ``max(re_pnd, re_grad)`` and within
-        ``re_lap``, for a neighbour list of ``capacity`` slots.
+        ``re_lap``: :attr:`packed` where set, else sized from a list of ``capacity`` slots.
 
-        The lattice count ``N(r)`` within each radius plus the list's own spare slots over
-        its lattice count ``N_c`` scaled by ``sqrt(N(r) / N_c)``: the count within a radius
-        of a disordered flow scatters like ``sqrt(N)`` about the lattice's. Measured maxima
-        on the standing wave (dx 0.02 m, 300 steps): 17 within 2.1 l0 (lattice 12), 34
-        within 3.1 l0 (28), and 44 within the 3.6 l0 cutoff (36) on the dx 0.01 m settling
-        wave. Default radii, 45 slots: 18 and 36."""
+        :func:`mpsjax.simulate` sets :attr:`packed` from :attr:`lattice_capacity` and
+        widens each copy on its own overflow, so neither a list reallocated for one
+        crowded row nor a run resumed from a crowded state widens every pair sum (the
+        dx 0.005 m solitary wave: 45 slots reallocated to 56 made them 24 and 46; resumed
+        at 4 s, 58 slots made them 25 and 48). A :class:`~mpsjax.Rollout`, which cannot
+        reallocate, sizes them from its own capacity.
+
+        From a capacity: the lattice count ``N(r)`` within each radius plus the list's
+        own spare slots over its lattice count ``N_c`` scaled by ``sqrt(N(r) / N_c)``: the
+        count within a radius of a disordered flow scatters like ``sqrt(N)`` about the
+        lattice's. Measured maxima on the standing wave (dx 0.02 m, 300 steps): 17 within
+        2.1 l0 (lattice 12), 34 within 3.1 l0 (28), and 44 within the 3.6 l0 cutoff (36)
+        on the dx 0.01 m settling wave. Default radii, 45 slots: 18 and 36."""
+        if self.packed is not None:
+            return self.packed
         c, l0 = self.config, self.l0
         full = kernels.lattice_distances(self.search.cutoff, l0).size
         spare = max(capacity - full, 0)
@@ -173,7 +191,7 @@ class Model:
     def _packed_pairs(self, pr: operators.Pairs):
         """``pr`` packed within ``max(re_pnd, re_grad)`` and within ``re_lap``
         (:meth:`mpsjax.operators.Pairs.compacted`: sums over them sweep only the slots that
-        can be non-zero), and whether either ran out of slots."""
+        can be non-zero), and whether each ran out of slots."""
         c = self.config
         near_slots, lap_slots = self.packed_slots(pr.j.shape[1])
         near, lap = max(c.re_pnd, c.re_grad) * self.l0, c.re_lap * self.l0
@@ -183,7 +201,7 @@ class Model:
         else:
             pr_near, crowded_near = pr.compacted(near, near_slots)
             pr_lap, crowded_lap = pr_near.compacted(lap, lap_slots)
-        return pr_near, pr_lap, crowded_near | crowded_lap
+        return pr_near, pr_lap, jnp.stack([crowded_near, crowded_lap])
 
     def _weights(self, pr: operators.Pairs, radius, fn=kernels.weight, mask=None):
         return pr.kernel(self.config.schemes.kernel, radius, fn, mask)
@@ -379,7 +397,8 @@ class Model:
         nbrs = self.search.update(position_star, nbrs)
         # the pairs within re_pnd/re_grad (ps) and within re_lap (ps_lap), packed
         ps, ps_lap, crowded = self._packed_pairs(operators.pairs(position_star, nbrs.idx))
-        nbrs = neighbours.flag_overflow(nbrs, crowded)
+        list_overflow = nbrs.did_buffer_overflow
+        nbrs = neighbours.flag_overflow(nbrs, jnp.any(crowded))  # a rollout's one overflow flag
         n_star = operators.number_density(self._weights(ps, re_pnd))
         surface = self._surface(ps_lap, n_star, kind)
         unknown = non_dummy & ~surface
@@ -485,7 +504,8 @@ class Model:
         if c.budget:
             budget = self._budget(state, new_state, increments, wall_force if self.motion is not None else None,
                                   displacements)
-        info = self._info(new_state, dt, solve_info, surface, start_nbrs, nbrs, budget)
+        info = self._info(new_state, dt, solve_info, surface, neighbours.rebuilt(start_nbrs, nbrs), list_overflow,
+                          crowded, budget)
         return new_state, nbrs, info
 
     @property
@@ -548,7 +568,7 @@ class Model:
             work["pressure"] = work["pressure"] - work["wall_motion"]
         return jnp.stack([work[name] for name in self.budget_names])
 
-    def _info(self, st: State, dt, solve_info, surface, start_nbrs, nbrs, budget=None) -> StepInfo:
+    def _info(self, st: State, dt, solve_info, surface, rebuilt, overflow, crowded, budget=None) -> StepInfo:
         fluid = st.kind == FLUID
         speed = jnp.sqrt(jnp.max(jnp.where(fluid, jnp.sum(st.velocity**2, axis=1), 0.0)))
         finite = jnp.all(jnp.isfinite(st.position)) & jnp.all(jnp.isfinite(st.velocity)) & jnp.all(jnp.isfinite(st.pressure))
@@ -572,8 +592,7 @@ class Model:
             cg_iterations=solve_info.iterations, cg_residual=solve_info.residual,
             courant=speed * dt / self.l0, max_speed=speed,
             surface_particles=jnp.sum(surface & fluid),
-            rebuilt=neighbours.rebuilt(start_nbrs, nbrs),
-            overflow=nbrs.did_buffer_overflow,
+            rebuilt=rebuilt, overflow=overflow, crowded=crowded,
             nonfinite=~finite, out_of_domain=outside,
             gauges=jnp.stack(gauges) if gauges else jnp.zeros((0,), st.position.dtype),
             probes=jnp.stack(probes) if probes else jnp.zeros((0,), st.position.dtype),

@@ -7,6 +7,7 @@ import pytest
 
 from mpsjax import Config, ConfigError, Schemes, SimulationError, scenes, simulate
 from mpsjax.io import RunFileError
+from mpsjax.step import Model
 
 CFG = dict(dt=2e-3, t_end=0.2, output_every=0.05, schemes=Schemes.parse("MPS-HS-HL-ECS-GC-DS"))
 
@@ -27,6 +28,19 @@ def test_overflow_reallocates_and_matches_ample_capacity(ample):
     assert tight.stats["reallocations"] >= 1
     np.testing.assert_allclose(tight.state.position, ample.state.position, rtol=0, atol=1e-10)
     np.testing.assert_allclose(tight.state.pressure, ample.state.pressure, rtol=1e-8, atol=1e-6)
+
+
+def test_a_crowded_packed_copy_widens_alone(ample, monkeypatch):
+    # packed copies one slot short of the lattice counts within re_pnd = re_grad = 2.1 l0
+    # (12) and re_lap = 3.1 l0 (28): the tank's interior rows crowd both at the first step
+    short = (11, 27)
+    monkeypatch.setattr(Model, "packed_slots", lambda self, capacity: self.packed or short)
+    run = simulate(small(), Config(**CFG), progress=False)
+    assert run.stats["packed_slots"] == (13, 32)  # each widened once, by GROWTH = 1.15
+    assert run.stats["capacity"] == ample.stats["capacity"]  # the list keeps its slots
+    # the same sums, grouped differently: rounding only (as the reallocation test above)
+    np.testing.assert_allclose(run.state.position, ample.state.position, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(run.state.pressure, ample.state.pressure, rtol=1e-8, atol=1e-6)
 
 
 def test_resume_gives_the_same_final_state(ample, tmp_h5):
