@@ -128,6 +128,31 @@ def ensembles() -> str:
     return "\n".join(lines)
 
 
+def solitary() -> str:
+    """One row per run of benchmarks/solitary_wave.py: crest heights, decay against
+    Keulegan's, celerity, wall time; the newest code first."""
+    from mpsjax.theory import keulegan_ratio
+
+    with open(os.path.join(RESULTS, "solitary_wave.json")) as f:
+        data = json.load(f)
+    rows = sorted(data["runs"], key=lambda r: (r.get("date", ""), -r["dx"], r["length"]), reverse=True)
+    head = ["preset", "dx (m)", "flume (m)", "a/h at 1 m", "2 m", "3 m", "9 m", "3 m over Keulegan from 1 m",
+            "9 m over Keulegan from 1 m", "celerity (m/s)", "wall (s)", "date"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        a = dict(zip(r.get("gauges") or [], r.get("a_over_h") or []))
+        decay_3m = a[3.0] / (a[1.0] * keulegan_ratio(a[1.0], 2.0, 0.1)) if 1.0 in a and 3.0 in a else None
+        wall = sum(float(w) for w in re.findall(r"wall ([0-9.]+) s", r.get("summary", ""))) or None
+        label = f"{r['preset']} {r.get('variant', '')}".strip()
+        lines.append("| " + " | ".join([label, f"{r['dx']:g}", f"{r['length']:g}"] + [_number(a.get(x), "{:.3f}") for x in (1.0, 2.0, 3.0, 9.0)]
+                                       + [_number(decay_3m, "{:.2f}"), _number(r.get("decay_vs_keulegan"), "{:.2f}"),
+                                          _number(r.get("celerity"), "{:.3f}"), _number(wall, "{:,.0f}"), r.get("date", "-")]) + " |")
+    lines.append("")
+    lines.append(f"(theory: celerity 1.129 m/s at H/h = 0.3; {data['machine'].get('cpu', '?')}; rows before 2026-12-20 and undated rows ran "
+                 "round 1's code, with the velocity form of DS; `python benchmarks/solitary_wave.py`)")
+    return "\n".join(lines)
+
+
 TABLES = {
     "convergence-standing-wave": lambda: convergence("standing-wave"),
     "convergence-elliptic-drop": lambda: convergence("elliptic-drop"),
@@ -135,6 +160,7 @@ TABLES = {
     "solver-settings-dx0.02": lambda: solver_settings(0.02),
     "solver-settings-dx0.01": lambda: solver_settings(0.01),
     "ensembles": ensembles,
+    "solitary": solitary,
 }
 DOCS = [os.path.join(ROOT, "docs", name) for name in ("numerics.md", "benchmarks.md")]
 

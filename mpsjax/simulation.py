@@ -5,10 +5,9 @@ is split evenly so the chunk lands on it exactly, and never shrinks below half t
 stable step). Between chunks the host
 
 * reallocates the neighbour list on overflow (the count at the chunk's start times
-  ``capacity_multiplier``, at least 1.15x the old capacity), or widens the packed copy
-  of it that overflowed (1.15x its slots; the other copy and the list keep theirs), and
-  **redoes the chunk from its starting state** (the overflow flag is sticky: every
-  later step used a truncated list);
+  ``capacity_multiplier``, at least 1.15x the old capacity), or widens its packed copies
+  (:func:`fit_packed_slots`), and **redoes the chunk from its starting state** (the overflow
+  flag is sticky: every later step used a truncated list);
 * stops with :class:`SimulationError` on a non-finite value, a particle leaving the
   domain, a CFL violation or a non-converged pressure solve, naming the step and the
   time, after writing the last good state as a frame;
@@ -100,6 +99,21 @@ def validate(scene: Scene, config: Config) -> None:
             f"and dx = {scene.l0:g} m; the CFL limit is dt <= {config.courant_max * scene.l0 / scene.velocity_scale:.3g} s")
     if config.output_every < config.dt:
         raise ConfigError("output_every", f"{config.output_every} s is shorter than dt = {config.dt} s")
+
+
+def fit_packed_slots(model: Model, state: State, nbrs, crowded=(False, False)) -> tuple[int, int]:
+    """Slots of the packed pair lists for a chunk from ``state``: at least what they have
+    (the lattice's, :attr:`Model.lattice_capacity`, at the start), ``GROWTH`` times the
+    most pairs a particle has within each radius at ``state``, and ``GROWTH`` times
+    more for a copy that ran out (``crowded``) in the chunk being redone. Measured rather
+    than grown step by step, so one redo covers both copies: on the dx 0.01 m solitary
+    wave, 1.15x on the overflowing copy alone took three redone chunks and compiles (list,
+    near copy, Laplacian copy), and made the whole 4 m run 16 % slower than sizing the
+    copies from the reallocated list."""
+    current = model.packed or model.packed_slots(model.lattice_capacity)
+    counts = model.pair_counts(state.position, nbrs)
+    return tuple(max(k, int(math.ceil(GROWTH * count)), int(math.ceil(GROWTH * k)) if full else k)
+                 for k, count, full in zip(current, counts, crowded))
 
 
 def clock_tolerance(dtype) -> float:
@@ -256,7 +270,7 @@ def simulate(
     steps: list[dict[str, np.ndarray]] = []
     params_arr = params.astype(model.dtype)
     nbrs = model.allocate(state, capacity)
-    model = dataclasses.replace(model, packed=model.packed_slots(model.lattice_capacity))
+    model = dataclasses.replace(model, packed=fit_packed_slots(model, state, nbrs))
     buffer = int(math.ceil(config.output_every / config.dt)) * 2 + 8
     stats = {"reallocations": 0, "compile_time_s": 0.0, "capacity": int(nbrs.max_occupancy),
              "packed_slots": model.packed}
@@ -299,10 +313,8 @@ def simulate(
                         # 15 % more slots than before: every pair sum runs over all slots, so
                         # the old 1.5x (45 -> 68 at dx 0.01 m, where 55 hold) cost ~20 % per step
                         nbrs = model.allocate(state, int(math.ceil(GROWTH * nbrs.max_occupancy)))
-                    else:  # only the packed copies that ran out of slots grow
-                        model = dataclasses.replace(model, packed=tuple(
-                            int(math.ceil(GROWTH * k)) if crowded else k
-                            for k, crowded in zip(model.packed, failed_step.crowded)))
+                    packed = fit_packed_slots(model, state, nbrs, failed_step.crowded)
+                    model = dataclasses.replace(model, packed=packed)
                     stats["reallocations"] += 1
                     stats["capacity"] = int(nbrs.max_occupancy)
                     stats["packed_slots"] = model.packed

@@ -164,11 +164,12 @@ class Model:
         ``re_lap``: :attr:`packed` where set, else sized from a list of ``capacity`` slots.
 
         :func:`mpsjax.simulate` sets :attr:`packed` from :attr:`lattice_capacity` and
-        widens each copy on its own overflow, so neither a list reallocated for one
-        crowded row nor a run resumed from a crowded state widens every pair sum (the
-        dx 0.005 m solitary wave: 45 slots reallocated to 56 made them 24 and 46; resumed
-        at 4 s, 58 slots made them 25 and 48). A :class:`~mpsjax.Rollout`, which cannot
-        reallocate, sizes them from its own capacity.
+        from the counts it measures (:meth:`pair_counts`), so neither a list reallocated
+        for one crowded row nor a run resumed from a crowded state widens every pair sum
+        (the dx 0.005 m solitary wave: 45 slots reallocated to 56 made them 24 and 46;
+        resumed at 4 s, 58 slots made them 25 and 48, where 19 and 36 pairs were the most
+        any particle had). A :class:`~mpsjax.Rollout`, which cannot reallocate, sizes
+        them from its own capacity.
 
         From a capacity: the lattice count ``N(r)`` within each radius plus the list's
         own spare slots over its lattice count ``N_c`` scaled by ``sqrt(N(r) / N_c)``: the
@@ -187,6 +188,14 @@ class Model:
             return min(capacity, int(math.ceil(count + spare * math.sqrt(count / full))))
 
         return slots(max(c.re_pnd, c.re_grad) * l0), slots(c.re_lap * l0)
+
+    def pair_counts(self, position: Float[Array, "n 2"], nbrs) -> tuple[int, int]:
+        """The most pairs any particle has within ``max(re_pnd, re_grad)`` and within
+        ``re_lap`` at ``position`` (host integers): what the packed copies must hold."""
+        c = self.config
+        pr = operators.pairs(position, nbrs.idx)
+        return tuple(int(jnp.max(jnp.sum(pr.within(radius * self.l0), axis=1)))
+                     for radius in (max(c.re_pnd, c.re_grad), c.re_lap))
 
     def _packed_pairs(self, pr: operators.Pairs):
         """``pr`` packed within ``max(re_pnd, re_grad)`` and within ``re_lap``

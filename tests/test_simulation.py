@@ -30,11 +30,13 @@ def test_overflow_reallocates_and_matches_ample_capacity(ample):
     np.testing.assert_allclose(tight.state.pressure, ample.state.pressure, rtol=1e-8, atol=1e-6)
 
 
-def test_a_crowded_packed_copy_widens_alone(ample, monkeypatch):
+def test_crowded_packed_copies_widen_and_the_list_keeps_its_slots(ample, monkeypatch):
     # packed copies one slot short of the lattice counts within re_pnd = re_grad = 2.1 l0
-    # (12) and re_lap = 3.1 l0 (28): the tank's interior rows crowd both at the first step
+    # (12) and re_lap = 3.1 l0 (28), and no measured count to size them from: the tank's
+    # interior rows crowd both at the first step
     short = (11, 27)
     monkeypatch.setattr(Model, "packed_slots", lambda self, capacity: self.packed or short)
+    monkeypatch.setattr(Model, "pair_counts", lambda self, position, nbrs: (0, 0))
     run = simulate(small(), Config(**CFG), progress=False)
     assert run.stats["packed_slots"] == (13, 32)  # each widened once, by GROWTH = 1.15
     assert run.stats["capacity"] == ample.stats["capacity"]  # the list keeps its slots
