@@ -79,6 +79,25 @@ def timed_scan(package: str, args):
     return scene.n, run, carry, compile_s, model.config
 
 
+def timing(variant: dict) -> dict:
+    """The fastest and median time per step (ms) of ``variant["times"]`` (s per step, one
+    per call), with its mean CG count and compile time."""
+    t = np.asarray(variant["times"])
+    return {"fastest_ms": 1e3 * t.min(), "median_ms": 1e3 * float(np.median(t)),
+            "cg_iterations_mean": variant["cg"], "compile_s": variant["compile_s"]}
+
+
+def append_row(path: str, row: dict) -> None:
+    """Print ``row`` and append it to the JSON list in ``path``."""
+    print(json.dumps(row, indent=1))
+    rows = []
+    if os.path.exists(path):
+        with open(path) as f:
+            rows = json.load(f)
+    with open(path, "w") as f:
+        json.dump(rows + [row], f, indent=1)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("a")
@@ -112,19 +131,10 @@ def main() -> None:
            "dx": args.dx, "dt": args.dt, "schemes": config.schemes.label, "particles": particles,
            "steps_per_call": args.steps, "rounds": args.rounds}
     for label, r in runs.items():
-        t = np.asarray(r["times"])
-        row[label] = {"revision": r["revision"], "commit": r["commit"], "fastest_ms": 1e3 * t.min(),
-                      "median_ms": 1e3 * float(np.median(t)), "cg_iterations_mean": r["cg"],
-                      "compile_s": r["compile_s"]}
+        row[label] = {"revision": r["revision"], "commit": r["commit"], **timing(r)}
     row["speedup_fastest"] = row["a"]["fastest_ms"] / row["b"]["fastest_ms"]
     row["speedup_median"] = row["a"]["median_ms"] / row["b"]["median_ms"]
-    print(json.dumps(row, indent=1))
-    rows = []
-    if os.path.exists(args.out):
-        with open(args.out) as f:
-            rows = json.load(f)
-    with open(args.out, "w") as f:
-        json.dump(rows + [row], f, indent=1)
+    append_row(args.out, row)
 
 
 if __name__ == "__main__":

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import os
 import sys
 import time
@@ -31,6 +30,7 @@ jax.config.update("jax_enable_x64", True)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
+from ab_step import append_row, timing  # noqa: E402
 from speed_vs_error import machine_info  # noqa: E402
 
 
@@ -90,17 +90,8 @@ def main() -> None:
            "dt": config.dt, "steps_per_call": args.steps, "rounds": args.rounds, "variants": [],
            "overflowed": skipped}
     for spec, v in variants.items():
-        t = np.asarray(v["times"])
-        row["variants"].append({"packed": spec, "slots": list(v["slots"]), "fastest_ms": 1e3 * t.min(),
-                                "median_ms": 1e3 * float(np.median(t)), "cg_iterations_mean": v["cg"],
-                                "compile_s": v["compile_s"]})
-    print(json.dumps(row, indent=1))
-    rows = []
-    if os.path.exists(args.out):
-        with open(args.out) as f:
-            rows = json.load(f)
-    with open(args.out, "w") as f:
-        json.dump(rows + [row], f, indent=1)
+        row["variants"].append({"packed": spec, "slots": list(v["slots"]), **timing(v)})
+    append_row(args.out, row)
 
 
 if __name__ == "__main__":
