@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from mpsjax import Config, ConfigError, Schemes, SimulationError, scenes, simulate
+from mpsjax import Config, ConfigError, Schemes, SimulationError, scenes, simulate, simulation
 from mpsjax.io import RunFileError
 from mpsjax.step import Model
 
@@ -28,6 +28,20 @@ def test_overflow_reallocates_and_matches_ample_capacity(ample):
     assert tight.stats["reallocations"] >= 1
     np.testing.assert_allclose(tight.state.position, ample.state.position, rtol=0, atol=1e-10)
     np.testing.assert_allclose(tight.state.pressure, ample.state.pressure, rtol=1e-8, atol=1e-6)
+
+
+def test_packed_copies_of_a_lattice_are_the_lattice_sizing():
+    # on the tank's square lattice the most pairs any particle has are the lattice counts
+    # within 2.1 l0 and 3.1 l0 (12 and 28, kernels.lattice_distances); 1.15x of them
+    # (14, 33) is under the lattice sizing (18, 36), which the first chunk therefore keeps
+    scene = small()
+    model = Model.build(scene, Config(**CFG))
+    state = model.initial_state(scene)
+    nbrs = model.allocate(state, model.lattice_capacity)
+    assert model.pair_counts(state.position, nbrs) == (12, 28)
+    assert simulation.fit_packed_slots(model, state, nbrs) == (18, 36)
+    # a copy that ran out grows 1.15x over what it had, the other keeps its slots
+    assert simulation.fit_packed_slots(model, state, nbrs, crowded=(False, True)) == (18, 42)
 
 
 def test_crowded_packed_copies_widen_and_the_list_keeps_its_slots(ample, monkeypatch):
