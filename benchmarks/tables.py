@@ -153,6 +153,29 @@ def solitary() -> str:
     return "\n".join(lines)
 
 
+def solitary_budget() -> str:
+    """Per preset, at the paddle's stop: the piston's work, what the pressure added, and
+    the fluid's energy over its start, against theory (benchmarks/solitary_budget.py)."""
+    with open(os.path.join(RESULTS, "solitary_budget.json")) as f:
+        data = json.load(f)
+    th = data["theory"]
+    head = ["preset", "dx (m)", "piston work", "pressure", "DS", "E_p - E_p(0)", "E_k", "E_k + E_p - E(0)"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head),
+             "| theory | - | " + " | ".join(_number(v, "{:.3f}") for v in
+                                           (th["piston_work"], 0.0, 0.0, th["potential"], th["kinetic"], th["piston_work"])) + " |"]
+    for r in data["runs"]:
+        stop = min(r["at"], key=lambda a: abs(a["time"] - th["paddle_stop"]))
+        m = stop["mechanisms"]
+        lines.append("| " + " | ".join([r["preset"], f"{r['dx']:g}"] + [_number(v, "{:+.3f}" if k in (1, 2) else "{:.3f}") for k, v in enumerate(
+            (m.get("wall_motion"), m.get("pressure"), m.get("ds"), stop["potential"], stop["kinetic"],
+             stop["potential"] + stop["kinetic"]))]) + " |")
+    lines.append("")
+    lines.append(f"(J/m at t = {th['paddle_stop']:.2f} s, the paddle's stop; wave energy E = {th['wave_energy']:.3f} J/m, "
+                 f"hydrostatic work rho g h^2 S / 2 = {th['hydrostatic_work']:.3f} J/m; {data['machine'].get('cpu', '?')}; "
+                 "`python benchmarks/solitary_budget.py`)")
+    return "\n".join(lines)
+
+
 TABLES = {
     "convergence-standing-wave": lambda: convergence("standing-wave"),
     "convergence-elliptic-drop": lambda: convergence("elliptic-drop"),
@@ -161,6 +184,7 @@ TABLES = {
     "solver-settings-dx0.01": lambda: solver_settings(0.01),
     "ensembles": ensembles,
     "solitary": solitary,
+    "solitary-budget": solitary_budget,
 }
 DOCS = [os.path.join(ROOT, "docs", name) for name in ("numerics.md", "benchmarks.md")]
 

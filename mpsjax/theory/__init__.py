@@ -12,6 +12,7 @@ from mpsjax.theory.solitary import (
     THETA0,
     GoringPaddle,
     celerity,
+    energy,
     keulegan_ratio,
     profile,
     wavenumber,
@@ -21,6 +22,7 @@ from mpsjax.theory.standing_wave import StandingWave
 __all__ = [
     "StandingWave",
     "celerity",
+    "energy",
     "wavenumber",
     "profile",
     "GoringPaddle",

@@ -114,6 +114,20 @@ def wavenumber(H: ArrayLike, h: ArrayLike) -> Any:
     return np.sqrt(3.0 * H / (4.0 * h**3))
 
 
+def energy(H: float, h: float, rho: float = 1000.0, g: float = 9.81) -> float:
+    """Mechanical energy of the first-order solitary wave per unit width [J/m],
+    ``E = (8 / (3 sqrt 3)) rho g H**(3/2) h**(3/2)``, half potential and half kinetic
+    (first order: ``E_p = (rho g / 2) int eta**2 dx = 2 rho g H**2 / (3 kappa)``).
+
+    A piston that makes it in a flume of still depth ``h`` works against the still
+    water's hydrostatic force too: ``W = rho g h**2 S / 2 + E`` with the stroke ``S``
+    (:attr:`GoringPaddle.stroke`); the first term ends up as potential energy (the
+    volume ``S h`` the wave carries is lifted from the piston's side), so at the end of
+    the stroke ``E_p - E_p(0) = rho g h**2 S / 2 + E / 2`` and ``E_k = E / 2``.
+    """
+    return 8.0 / (3.0 * math.sqrt(3.0)) * rho * g * (H * h) ** 1.5
+
+
 def profile(
     x: ArrayLike,
     t: ArrayLike,

@@ -11,6 +11,7 @@ from mpsjax.theory.solitary import (
     THETA0,
     GoringPaddle,
     celerity,
+    energy,
     keulegan_ratio,
     profile,
     wavenumber,
@@ -49,6 +50,16 @@ def test_profile_crest_and_theta0_level():
     assert profile(crest, t, H, h, x0=x0) == pytest.approx(H, rel=1e-15)
     assert profile(crest + THETA0 / kappa, t, H, h, x0=x0) == pytest.approx(0.002 * H, rel=1e-12)
     assert profile(crest - THETA0 / kappa, t, H, h, x0=x0) == pytest.approx(0.002 * H, rel=1e-12)
+
+
+def test_energy_is_twice_the_profile_potential_energy():
+    # E_p = (rho g / 2) int eta^2 dx over the first-order profile, by the trapezoid rule on
+    # +-40 decay lengths (the tails are below 1e-30 of the crest; tolerance: quadrature)
+    H, h, rho, g = 0.03, H_DEPTH, 1000.0, 9.81
+    x = np.linspace(-40.0, 40.0, 400_001) / float(wavenumber(H, h))
+    potential = 0.5 * rho * g * np.trapezoid(profile(x, 0.0, H, h) ** 2, x)
+    assert energy(H, h, rho, g) == pytest.approx(2.0 * potential, rel=1e-9)
+    assert energy(H, h, rho, g) == pytest.approx(2.482, abs=5e-4)  # H/h = 0.3, h = 0.1 m
 
 
 # ----------------------------------------------------------------------------- 2.3
