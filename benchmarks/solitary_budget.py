@@ -10,8 +10,9 @@ with ``E_p - E_p(0) = rho g h^2 S / 2 + E / 2`` and ``E_k = E / 2``.
 
     python benchmarks/solitary_budget.py                          # default preset and EC, ~3 min
     python benchmarks/solitary_budget.py --presets EC --reuse      # recompute from the run files
+    python benchmarks/solitary_budget.py --dx 0.02; python benchmarks/solitary_budget.py --dt 5e-4   # refinement
 
-Writes benchmarks/results/solitary_budget.json (rows replaced by preset and dx).
+Writes benchmarks/results/solitary_budget.json (rows replaced by preset, dx and dt).
 """
 
 from __future__ import annotations
@@ -52,6 +53,7 @@ def main() -> None:
     ap.add_argument("--dx", type=float, default=0.01)
     ap.add_argument("--length", type=float, default=4.0)
     ap.add_argument("--t-end", type=float, default=1.7)
+    ap.add_argument("--dt", type=float, default=None, help="the step, s (the cap of the CFL step; default the scene's, min(1e-3, 0.1 dx) s)")
     ap.add_argument("--presets", default="MPS-HS-HL-ECS-GC-DS,EC")
     ap.add_argument("--reuse", action="store_true", help="do not run where the HDF5 run exists")
     ap.add_argument("--out", default=os.path.join(HERE, "results", "solitary_budget.json"))
@@ -77,16 +79,19 @@ def main() -> None:
         with open(args.out) as f:
             rows = json.load(f)["runs"]
     for preset in args.presets.split(","):
-        path = os.path.join(runs_dir, f"solitary_budget_{preset}_dx{args.dx}_L{args.length}.h5")
+        tag = f"_dt{args.dt:g}" if args.dt else ""
+        path = os.path.join(runs_dir, f"solitary_budget_{preset}_dx{args.dx}_L{args.length}{tag}.h5")
         if not (args.reuse and os.path.exists(path)):
             if os.path.exists(path):
                 os.remove(path)
             subprocess.run([sys.executable, "-m", "mpsjax.cli", "run", "solitary-wave", "--schemes", preset,
                             "--dx", str(args.dx), "--length", str(args.length), "--height-ratio", "0.3",
-                            "--t-end", str(args.t_end), "--budget", "--out", path, "--no-progress"], check=True)
-        row = {"preset": preset, "dx": args.dx, "length": args.length, "cpu": machine.get("cpu"),
+                            "--t-end", str(args.t_end), "--budget", "--out", path, "--no-progress"]
+                           + (["--dt", str(args.dt)] if args.dt else []), check=True)
+        row = {"preset": preset, "dx": args.dx, "length": args.length, "dt": args.dt, "cpu": machine.get("cpu"),
                **budget_row(path, times)}
-        rows = [r for r in rows if (r["preset"], r["dx"], r["length"]) != (preset, args.dx, args.length)] + [row]
+        key = (preset, args.dx, args.length, args.dt)
+        rows = [r for r in rows if (r["preset"], r["dx"], r["length"], r.get("dt")) != key] + [row]
         stop = row["at"][len(TIMES)]
         print(f"{preset}: at {stop['time']:.3f} s piston {stop['mechanisms'].get('wall_motion', 0):.3f} J/m "
               f"(theory {theory['piston_work']:.3f}), pressure {stop['mechanisms'].get('pressure', 0):+.3f}, "

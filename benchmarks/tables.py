@@ -159,14 +159,15 @@ def solitary_budget() -> str:
     with open(os.path.join(RESULTS, "solitary_budget.json")) as f:
         data = json.load(f)
     th = data["theory"]
-    head = ["preset", "dx (m)", "piston work", "pressure", "DS", "E_p - E_p(0)", "E_k", "E_k + E_p - E(0)"]
+    head = ["preset", "dx (m)", "dt (s)", "piston work", "pressure", "DS", "E_p - E_p(0)", "E_k", "E_k + E_p - E(0)"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head),
-             "| theory | - | " + " | ".join(_number(v, "{:.3f}") for v in
+             "| theory | - | - | " + " | ".join(_number(v, "{:.3f}") for v in
                                            (th["piston_work"], 0.0, 0.0, th["potential"], th["kinetic"], th["piston_work"])) + " |"]
-    for r in data["runs"]:
+    for r in sorted(data["runs"], key=lambda r: (r["preset"] == "EC", -r["dx"], -(r.get("dt") or min(1e-3, 0.1 * r["dx"])))):
         stop = min(r["at"], key=lambda a: abs(a["time"] - th["paddle_stop"]))
         m = stop["mechanisms"]
-        lines.append("| " + " | ".join([r["preset"], f"{r['dx']:g}"] + [_number(v, "{:+.3f}" if k in (1, 2) else "{:.3f}") for k, v in enumerate(
+        dt = r.get("dt") or min(1e-3, 0.1 * r["dx"])  # the scene's default step
+        lines.append("| " + " | ".join([r["preset"], f"{r['dx']:g}", f"{dt:g}"] + [_number(v, "{:+.3f}" if k in (1, 2) else "{:.3f}") for k, v in enumerate(
             (m.get("wall_motion"), m.get("pressure"), m.get("ds"), stop["potential"], stop["kinetic"],
              stop["potential"] + stop["kinetic"]))]) + " |")
     lines.append("")
