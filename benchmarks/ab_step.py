@@ -70,7 +70,8 @@ def timed_scan(package: str, args):
     def one(carry, _):
         st, nb = carry
         st, nb, info = model.step(st, nb, params, dt)
-        return (st, nb), (info.cg_iterations, info.overflow)
+        # revisions before 759ec1f flag a crowded packed copy in info.overflow itself
+        return (st, nb), (info.cg_iterations, getattr(info, "out_of_slots", info.overflow))
 
     run = jax.jit(lambda st, nb: jax.lax.scan(one, (st, nb), None, length=args.steps))
     t0 = time.perf_counter()

@@ -23,7 +23,6 @@ import sys
 import time
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 jax.config.update("jax_enable_x64", True)
@@ -44,7 +43,7 @@ def main() -> None:
     args = ap.parse_args()
     import h5py
 
-    from mpsjax import Config, Params, io, scenes
+    from mpsjax import Config, Params, io, scenes, simulation
     from mpsjax.step import Model
 
     with h5py.File(args.run, "r", locking=False) as f:
@@ -53,11 +52,7 @@ def main() -> None:
     scene = scenes.build(scene_name, **frame["scene_options"])
     config, params = Config.from_dict(frame["config"]), Params(**frame["params"])
     base = Model.build(scene, dataclasses.replace(config, adaptive_dt=False))
-    state = base.initial_state(scene)
-    dt = base.dtype
-    state = dataclasses.replace(state, position=jnp.asarray(frame["position"], dt),
-                                velocity=jnp.asarray(frame["velocity"], dt), pressure=jnp.asarray(frame["pressure"], dt),
-                                time=jnp.asarray(frame["time"], state.time.dtype))
+    state = simulation.state_at_frame(base.initial_state(scene), frame, base.dtype)
     nbrs = base.allocate(state)
     capacity = int(nbrs.max_occupancy)
     variants, skipped = {}, []
@@ -68,7 +63,7 @@ def main() -> None:
         def one(carry, _, model=model):
             st, nb = carry
             st, nb, info = model.step(st, nb, params, config.dt)
-            return (st, nb), (info.cg_iterations, info.overflow | jnp.any(info.crowded))
+            return (st, nb), (info.cg_iterations, info.out_of_slots)
 
         run = jax.jit(lambda st, nb, one=one: jax.lax.scan(one, (st, nb), None, length=args.steps))
         t0 = time.perf_counter()

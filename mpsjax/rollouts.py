@@ -66,7 +66,7 @@ def _status(info: StepInfo, config: Config) -> Int[Array, " n"]:
     """Per-step status code, as in :func:`mpsjax.simulate` (overflow first)."""
     not_converged = (info.cg_residual > config.cg_tol) & (info.cg_iterations >= config.cg_maxiter)
     return jnp.select(
-        [info.overflow | jnp.any(info.crowded, axis=-1), info.nonfinite, info.out_of_domain,
+        [info.out_of_slots, info.nonfinite, info.out_of_domain,
          info.courant > config.courant_max, not_converged],
         [OVERFLOW, NONFINITE, OUT_OF_DOMAIN, CFL, CG_FAILED], OK).astype(jnp.int32)
 

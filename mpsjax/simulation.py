@@ -116,6 +116,15 @@ def fit_packed_slots(model: Model, state: State, nbrs, crowded=(False, False)) -
                  for k, count, full in zip(current, counts, crowded))
 
 
+def state_at_frame(state: State, frame: dict, dtype) -> State:
+    """``state`` with the position, velocity, pressure, time and step of a run file's frame
+    (:func:`mpsjax.io.last_frame`): where a resumed run starts."""
+    return dataclasses.replace(
+        state, position=jnp.asarray(frame["position"], dtype), velocity=jnp.asarray(frame["velocity"], dtype),
+        pressure=jnp.asarray(frame["pressure"], dtype), time=jnp.asarray(frame["time"], state.time.dtype),
+        step=jnp.asarray(frame["step"], jnp.int32))
+
+
 def clock_tolerance(dtype) -> float:
     """The fraction of a step below which the clock counts as having reached an output
     time. float64: 1e-9. float32 (the clock of a run with JAX's 64-bit mode off): 1e-3,
@@ -149,7 +158,7 @@ def _chunk_fn(model: Model, buffer: int):
             dt = remaining / jnp.maximum(n, 1.0)
             new, nb_new, info = model.step(st, nb, params, dt)
             status = jnp.select(
-                [info.overflow | jnp.any(info.crowded), info.nonfinite, info.out_of_domain,
+                [info.out_of_slots, info.nonfinite, info.out_of_domain,
                  (stable < dt_min) & c.adaptive_dt, info.courant > c.courant_max,
                  (info.cg_residual > c.cg_tol) & (info.cg_iterations >= c.cg_maxiter)],
                 [OVERFLOW, NONFINITE, OUT_OF_DOMAIN, DT_TOO_SMALL, CFL, CG_FAILED], OK).astype(jnp.int32)
@@ -243,11 +252,7 @@ def simulate(
     path = resume or out
     if resume is not None:
         frame = io.last_frame(resume, scene.name)
-        dt = model.dtype
-        state = dataclasses.replace(
-            state, position=jnp.asarray(frame["position"], dt), velocity=jnp.asarray(frame["velocity"], dt),
-            pressure=jnp.asarray(frame["pressure"], dt), time=jnp.asarray(frame["time"], state.time.dtype),
-            step=jnp.asarray(frame["step"], jnp.int32))
+        state = state_at_frame(state, frame, model.dtype)
         writer = io.RunWriter(resume, scene, config, params, resume=True, budget_names=budget_names)
         writer.truncate_after(frame["time"])
     elif out is not None:

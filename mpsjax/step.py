@@ -77,6 +77,12 @@ class StepInfo(eqx.Module):
     probes: Float[Array, " q"]
     budget: Float[Array, " m"]  # energy added per mechanism (Model.budget_names), or empty
 
+    @property
+    def out_of_slots(self) -> Bool[Array, "..."]:
+        """The list or a packed copy ran out of slots: the step summed over truncated pairs
+        and is void (batched infos, e.g. a scan's, give one flag per step)."""
+        return self.overflow | jnp.any(self.crowded, axis=-1)
+
 
 @dataclasses.dataclass(frozen=True)
 class Model:
