@@ -12,7 +12,10 @@ dt, and
 * times both over ``--steps`` steps (after the first step / the compile) at each ``--dx``:
   C++ with 1 and with all threads, mpsjax's ``MPS`` preset with the Jacobi preconditioner
   (the same CG) and with its default preconditioner, and the default preset
-  ``MPS-HS-HL-ECS-GC-DS`` (what users run; the C++ code has none of its schemes).
+  ``MPS-HS-HL-ECS-GC-DS`` (what users run; the C++ code has none of its schemes). The five
+  run in turn, ``--rounds`` times, and each reports its fastest round (and the median):
+  one run each, in sequence, gave ratios that moved 0.64-0.80x between reruns of the same
+  code, and 34.7 against 23.3 ms per step for the same mpsjax step minutes apart.
 
 Writes benchmarks/results/cpp_reference.json (runs one at a time: 2 cores).
 
@@ -112,6 +115,8 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--dx", default=",".join(map(str, DX)), help="particle spacings (m), comma-separated")
     ap.add_argument("--steps", type=int, default=300, help="timed steps per run")
+    ap.add_argument("--rounds", type=int, default=3,
+                    help="timings of each variant, taken in turn; each variant's fastest is reported")
     ap.add_argument("--check-steps", type=int, default=100, help="steps of the agreement check")
     ap.add_argument("--check-tol", type=float, default=1e-6,
                     help="largest position difference (l0) the agreement check accepts")
@@ -143,23 +148,35 @@ def main() -> None:
                 raise SystemExit(f"dx {dx}: the codes differ by {check['max_position_difference_over_l0']:.3g} l0 "
                                  f"after {args.check_steps} steps (tolerance {args.check_tol}): not the same method")
 
+            # every variant once per round, in turn, so a slow spell of the VM (its speed drifts
+            # 1.2-1.5x within minutes) hits all of them; each is then its fastest round
+            variants = [("c++", n_threads) for n_threads in sorted({1, threads})]
+            variants += [("mpsjax", v) for v in (("MPS", "jacobi"), ("MPS", "auto"), ("MPS-HS-HL-ECS-GC-DS", "auto"))]
+            by_variant = {v: [] for v in variants}
+            for _ in range(args.rounds):
+                for code, what in variants:
+                    start = cpu_counters()
+                    if code == "c++":
+                        r = {"code": "c++", "schemes": "MPS", "preconditioner": "jacobi",
+                             **run_reference(exe, particles, scene.l0, dt, args.steps, what)}
+                    else:
+                        _, r = run_mpsjax(scene, dt, args.steps, *what)
+                        r["threads"] = threads
+                    r["cpu_steal"] = steal_fraction(start)
+                    by_variant[(code, what)].append(r)
             timed = []
-            for n_threads in sorted({1, threads}):
-                start = cpu_counters()
-                r = run_reference(exe, particles, scene.l0, dt, args.steps, n_threads)
-                timed.append({"code": "c++", "schemes": "MPS", "preconditioner": "jacobi", **r,
-                              "cpu_steal": steal_fraction(start)})
-            for schemes, preconditioner in (("MPS", "jacobi"), ("MPS", "auto"), ("MPS-HS-HL-ECS-GC-DS", "auto")):
-                start = cpu_counters()
-                _, r = run_mpsjax(scene, dt, args.steps, schemes, preconditioner)
-                r["threads"] = threads
-                r["cpu_steal"] = steal_fraction(start)
-                timed.append(r)
+            for runs in by_variant.values():
+                best = dict(min(runs, key=lambda r: r["ms_per_step"]))
+                best.update(rounds=len(runs), ms_per_step_rounds=[r["ms_per_step"] for r in runs],
+                            ms_per_step_median=float(np.median([r["ms_per_step"] for r in runs])),
+                            cpu_steal_rounds=[r["cpu_steal"] for r in runs])
+                timed.append(best)
             for r in timed:
                 r.update(common)
                 print(f"dx {dx}: {r['code']:6s} {r['schemes']:20s} {r['preconditioner']:9s} {r['threads']} thr "
                       f"{r['particles']} particles {r['particle_steps_per_second']:.3g} particle-steps/s "
-                      f"{r['ms_per_step']:.2f} ms/step CG {r['cg_iterations_mean']:.1f} steal {r['cpu_steal'] or 0:.0%}", flush=True)
+                      f"{r['ms_per_step']:.2f} ms/step (fastest of {r['rounds']}, median {r['ms_per_step_median']:.2f}) "
+                      f"CG {r['cg_iterations_mean']:.1f} steal {r['cpu_steal'] or 0:.0%}", flush=True)
             fastest_cpp = max(r["particle_steps_per_second"] for r in timed if r["code"] == "c++")
             for r in timed:
                 r["speed_over_cpp"] = r["particle_steps_per_second"] / fastest_cpp

@@ -181,7 +181,7 @@ class Multigrid(eqx.Module):
     """The V-cycle preconditioner ``z = M r`` for one PPE operator (build per step)."""
 
     hierarchy: Hierarchy
-    operator: object  # pressure.PoissonOperator
+    operator: object  # the particle level's smoothing operator (pressure.PoissonOperator by default)
     row: Int[Array, " n"]  # level-1 row of each particle: its cell, or its cell's slot among the occupied
     prolongation: Float[Array, " n"]  # 1 on PPE unknowns, 0 elsewhere
     stencils: tuple  # per structured level except the coarsest: (rows, width^2)
@@ -191,7 +191,20 @@ class Multigrid(eqx.Module):
     active_neighbours: Int[Array, "a w2"] | None  # row of each stencil entry's cell (a: unoccupied)
 
     @classmethod
-    def build(cls, hierarchy: Hierarchy, operator, position: Float[Array, "n 2"]) -> "Multigrid":
+    def build(cls, hierarchy: Hierarchy, operator, position: Float[Array, "n 2"], smoother=None) -> "Multigrid":
+        """The V-cycle for ``operator`` (a :class:`mpsjax.pressure.PoissonOperator`, whose
+        pair coefficients give the Galerkin coarse levels) at ``position``.
+
+        ``smoother``: the operator the particle level smooths with (default ``operator``),
+        an SPD operator module with a ``diagonal``, on the same unknowns. The projection
+        (``EC``) solves ``D M D^T``, whose pairs reach two hops and have no coefficient
+        table, so its coarse levels come from the compact Laplacian ``L``, while smoothing
+        with ``D M D^T`` itself makes the cycle fit the system CG solves: CG iterations
+        66.7 -> 25.3 on the standing wave (dx 0.01 m, first 50 steps). The smoother stays
+        a contraction: ``lambda_max(D^-1 A)`` 1.89 by power iteration there and on the dam
+        break (``omega lambda_max`` 1.26 < 2), so the cycle stays SPD.
+        """
+        smoother = jax.lax.stop_gradient(operator if smoother is None else smoother)
         operator = jax.lax.stop_gradient(operator)
         position = jax.lax.stop_gradient(position)
         first = hierarchy.levels[0]
@@ -228,11 +241,11 @@ class Multigrid(eqx.Module):
             stencils.append(jax.ops.segment_sum(flat, seg, num_segments=coarse.cells * coarse.width**2)
                             .reshape(coarse.cells, coarse.width**2))
         coarse_cholesky = _dense_cholesky(hierarchy.levels[-1], stencils[-1])
-        inverse_diagonals = [1.0 / operator.diagonal]  # computed once here, not per CG iteration
+        inverse_diagonals = [1.0 / smoother.diagonal]  # computed once here, not per CG iteration
         for level, st in zip(hierarchy.levels[:-1], stencils[:-1]):
             centre = st[:, level.radius * level.width + level.radius]
             inverse_diagonals.append(jnp.where(centre > 0, 1.0 / jnp.where(centre > 0, centre, 1.0), 0.0))
-        return cls(hierarchy=hierarchy, operator=operator, row=row, prolongation=weight,
+        return cls(hierarchy=hierarchy, operator=smoother, row=row, prolongation=weight,
                    stencils=tuple(stencils[:-1]), inverse_diagonals=tuple(inverse_diagonals),
                    coarse_cholesky=coarse_cholesky, active_cells=active_cells, active_neighbours=active_neighbours)
 

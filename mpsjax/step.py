@@ -439,7 +439,8 @@ class Model:
             # Laplacian, spectrally close, carries the multigrid preconditioner. Dummies are in
             # D (they are in the PND), so they carry a pressure too: with p = 0 there, the
             # gradient of a hydrostatic field is wrong next to the walls and gravity is not
-            # in the range of G (measured: a tank at rest held at 0.70 rho g H)
+            # in the range of G (measured: a tank at rest held at 0.70 rho g H). The multigrid
+            # smooths with the operator solved (multigrid.Multigrid.build)
             kappa = self.ref_pnd.kappa
             unknown = ~surface
             coefficient = self._laplacian_coefficient(ps_lap, None)
@@ -461,7 +462,7 @@ class Model:
             offset = 0.0
             guess = state.pressure if c.cg_warm_start else jnp.zeros_like(state.pressure)
         mg = None if self.coarse_grids is None else multigrid.Multigrid.build(
-            self.coarse_grids, laplacian_operator, position_star)
+            self.coarse_grids, laplacian_operator, position_star, smoother=operator)
         p, solve_info = pressure.solve(operator, rhs, guess, c.cg_tol, c.cg_maxiter, c.cg_preconditioner, mg)
         p = jnp.where(unknown, offset + p, 0.0)
 

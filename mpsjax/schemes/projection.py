@@ -32,8 +32,9 @@ exactly the divergent part of ``u*`` (docs/numerics.md section 2). The standard
 removes energy whatever ``dt`` is.
 
 ``A`` couples particles two hops apart (up to ``2 re_pnd``), so it is applied matrix-free
-as two passes over the pairs (``D^T`` then ``D``); its diagonal is exact (Jacobi), and the
-multigrid preconditioner is built on the compact MPS Laplacian, which is spectrally close.
+as two passes over the pairs (``D^T`` then ``D``); its diagonal is exact (Jacobi). The
+multigrid preconditioner takes its coarse levels from the compact MPS Laplacian, which is
+spectrally close, and smooths with ``A`` itself (:meth:`mpsjax.multigrid.Multigrid.build`).
 """
 
 from __future__ import annotations
@@ -55,7 +56,7 @@ class ProjectionOperator(eqx.Module):
         unknown: rows that are PPE unknowns (p = 0 on the others).
         scale: ``1 / (kappa n0)``.
         laplacian: the compact MPS Laplacian ``L`` on the same unknowns (the multigrid
-            preconditioner is built on it).
+            preconditioner's coarse levels are built on it).
         stabilisation: ``epsilon`` of the stabilised operator ``(1 - epsilon) A + epsilon L``.
         shift: added to the unknowns' diagonal (0 for the projection).
         diagonal: the exact diagonal of the operator (Jacobi).

@@ -35,6 +35,7 @@ def disordered_tank():
         return projection.assemble(pairs, c, fluid, unknown, kappa_n0, laplacian, stabilisation)
 
     velocity = jnp.where(fluid[:, None], jnp.asarray(rng.standard_normal(state.position.shape)), 0.0)
+    build.position = position  # the disordered positions the pairs were taken at
     return build, velocity, fluid
 
 
@@ -119,3 +120,31 @@ def test_ec_holds_a_tank_at_rest_at_hydrostatic_pressure():
     assert abs(ratio.mean() - 1) < 0.02
     assert np.all(np.abs(ratio - 1) < 0.15)
     assert np.abs(np.asarray(run.state.velocity)).max() < 0.01
+
+
+def test_multigrid_smoothing_with_the_projection_keeps_the_cycle_spd_and_needs_fewer_iterations(disordered_tank):
+    """The V-cycle for ``D M D^T`` keeps the coarse levels of the compact Laplacian ``L``
+    and smooths with ``D M D^T`` (``Multigrid.build(..., smoother=)``): still a symmetric
+    positive-definite map (what CG needs), and a better fit to the system solved than the
+    cycle of ``L`` alone: fewer CG iterations on a consistent right-hand side."""
+    from mpsjax import multigrid
+
+    build, velocity, _ = disordered_tank
+    op = build(mpsjax.Params().projection_stabilisation)  # the operator EC solves
+    n = velocity.shape[0]
+    scene = mpsjax.scenes.build("hydrostatic", dx=0.04)
+    grids = multigrid.Hierarchy.build(scene.domain_lo, scene.domain_hi, scene.l0, 3.1 * scene.l0, coarsest=16)
+    u = np.asarray(op.unknown)
+    rhs = op(jnp.where(op.unknown, jnp.asarray(np.random.default_rng(2).normal(size=n)), 0.0))  # in A's range
+    iterations = {}
+    for name, smoother in (("L", None), ("D M D^T", op)):
+        mg = multigrid.Multigrid.build(grids, op.laplacian, build.position, smoother=smoother)
+        m = dense(mg, n)[np.ix_(u, u)]
+        np.testing.assert_allclose(m, m.T, rtol=0, atol=1e-12 * np.abs(m).max())  # round-off
+        assert np.linalg.eigvalsh(m).min() > 0
+        _, info = pressure.solve(op, rhs, jnp.zeros(n), 1e-8, 500, "multigrid", mg)
+        assert float(info.residual) <= 1e-8
+        iterations[name] = int(info.iterations)
+    # measured 116 against 155 (this tank's 0.1 l0 disorder is harsher than a flow's; the
+    # standing wave at dx 0.01 m: 25 against 67)
+    assert iterations["D M D^T"] < 0.85 * iterations["L"]
