@@ -64,7 +64,7 @@ def main() -> None:
     scene = scenes.build("solitary-wave", dx=args.dx, length=args.length, height_ratio=0.3)
     info = scene.info
     h, H = info["depth"], info["height"]
-    rho, g = 1000.0, 9.81
+    rho, g = scene.rho, scene.g
     wave = energy(H, h, rho, g)
     hydrostatic = 0.5 * rho * g * h**2 * info["stroke"]
     theory = {"wave_energy": wave, "hydrostatic_work": hydrostatic, "piston_work": hydrostatic + wave,

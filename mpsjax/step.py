@@ -436,10 +436,10 @@ class Model:
         if s.ppe == "projection":
             # D M D^T p / (kappa n0)^2 = (rho/(kappa n0 dt)) D u* = -S/kappa with the HS source S;
             # no compressibility term (it would make the projection inexact); the compact
-            # Laplacian, spectrally close, carries the multigrid preconditioner. Dummies are in
+            # Laplacian, spectrally close, gives the multigrid its coarse levels. Dummies are in
             # D (they are in the PND), so they carry a pressure too: with p = 0 there, the
             # gradient of a hydrostatic field is wrong next to the walls and gravity is not
-            # in the range of G (measured: a tank at rest held at 0.70 rho g H). The multigrid
+            # in the range of G (measured: a tank at rest held at 0.70 rho g H); the multigrid
             # smooths with the operator solved (multigrid.Multigrid.build)
             kappa = self.ref_pnd.kappa
             unknown = ~surface
