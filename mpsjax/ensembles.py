@@ -99,7 +99,8 @@ def run_ensemble(
     start = time.perf_counter()
     for scene_values, indices in groups.items():
         scene = scenes.build(scene_name, **{**scene_options, **dict(scene_values)})
-        roll = Rollout.build(scene, config, steps_per_chunk, checkpoint=None)
+        # forward only, so the coarse levels are carried as in simulate (nothing stores them per step)
+        roll = Rollout.build(scene, config, steps_per_chunk, checkpoint=None, keep_coarse_levels=True)
         member_params = [Params(**{**params.to_dict(), **{k: v for k, v in everyone[i].items() if k in PARAM_NAMES}})
                          for i in indices]
         padded = member_params + [member_params[-1]] * (-len(member_params) % len(devices))

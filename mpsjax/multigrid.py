@@ -57,6 +57,9 @@ break and tank and worse on the shallow flume (1.6: 15.6); scaling the particle 
 gains little (dam break 9,198: 27.6). Any factor > 0 keeps the cycle SPD; the recursion
 compounds it (top eigenvalue of ``M A`` 2.9 at 1.8 on the 3-level test problem), so the
 two-grid bound of 2 does not apply."""
+MAX_AGE = 16
+"""Steps after which ``Model.step`` rebuilds the coarse levels even if the neighbour list
+was not rebuilt (:class:`CoarseLevels`: 16 steps cost no CG iterations where measured)."""
 ACTIVE_FRACTION = 0.3
 """Level 1 stores only its occupied cells when the particles that can be PPE unknowns are
 at most this fraction of its cells (:attr:`Hierarchy.active`). Measured per step (dam
@@ -177,34 +180,33 @@ def _active_matvec(stencil: Float[Array, "a w2"], neighbours: Int[Array, "a w2"]
     return jnp.sum(stencil * materialised(jnp.append(x, 0.0))[neighbours], axis=1)
 
 
-class Multigrid(eqx.Module):
-    """The V-cycle preconditioner ``z = M r`` for one PPE operator (build per step)."""
+class CoarseLevels(eqx.Module):
+    """The coarse part of the V-cycle: the aggregates and the Galerkin levels of one PPE
+    operator, built at one step (:meth:`build`) and kept while the particles stay near
+    where they were (:data:`MAX_AGE`, ``Model.step``).
 
-    hierarchy: Hierarchy
-    operator: object  # the particle level's smoothing operator (pressure.PoissonOperator by default)
+    Any fixed coarse levels give an SPD cycle (each ``P^T A P`` is SPD, the smoother
+    comes from the current operator), so CG's solution does not depend on their age, only
+    its iteration count does. Measured (2026-12-22, first 200-300 steps, CG tolerance 1e-8,
+    levels rebuilt every step / kept 4 steps / kept 16 steps): standing wave dx 0.01 m,
+    default preset 14.52 / 14.52 / 14.53 iterations; ``EC`` 22.9 / 22.8 / 22.5; dam break
+    dx 0.005 m 17.44 / 17.46 / 17.53. Kept for all 275 steps from the start of the standing
+    wave: 18.9 against 15.1, so they do age.
+    """
+
     row: Int[Array, " n"]  # level-1 row of each particle: its cell, or its cell's slot among the occupied
-    prolongation: Float[Array, " n"]  # 1 on PPE unknowns, 0 elsewhere
+    prolongation: Float[Array, " n"]  # 1 on the PPE unknowns of the build, 0 elsewhere
     stencils: tuple  # per structured level except the coarsest: (rows, width^2)
-    inverse_diagonals: tuple  # Jacobi smoother of the particle level and of each stencil level
+    inverse_diagonals: tuple  # Jacobi smoother of each stencil level
     coarse_cholesky: Float[Array, "c c"]
     active_cells: Int[Array, " a"] | None  # flat cell of each occupied-cell row (hierarchy.active)
     active_neighbours: Int[Array, "a w2"] | None  # row of each stencil entry's cell (a: unoccupied)
+    built_step: Int[Array, ""]  # the step they were built at
 
     @classmethod
-    def build(cls, hierarchy: Hierarchy, operator, position: Float[Array, "n 2"], smoother=None) -> "Multigrid":
-        """The V-cycle for ``operator`` (a :class:`mpsjax.pressure.PoissonOperator`, whose
-        pair coefficients give the Galerkin coarse levels) at ``position``.
-
-        ``smoother``: the operator the particle level smooths with (default ``operator``),
-        an SPD operator module with a ``diagonal``, on the same unknowns. The projection
-        (``EC``) solves ``D M D^T``, whose pairs reach two hops and have no coefficient
-        table, so its coarse levels come from the compact Laplacian ``L``, while smoothing
-        with ``D M D^T`` itself makes the cycle fit the system CG solves: CG iterations
-        66.7 -> 25.3 on the standing wave (dx 0.01 m, first 50 steps). The smoother stays
-        a contraction: ``lambda_max(D^-1 A)`` 1.89 by power iteration there and on the dam
-        break (``omega lambda_max`` 1.26 < 2), so the cycle stays SPD.
-        """
-        smoother = jax.lax.stop_gradient(operator if smoother is None else smoother)
+    def build(cls, hierarchy: Hierarchy, operator, position: Float[Array, "n 2"], step=0) -> "CoarseLevels":
+        """The levels of ``operator`` (a :class:`mpsjax.pressure.PoissonOperator`, whose pair
+        coefficients give the Galerkin products) at ``position``, built at ``step``."""
         operator = jax.lax.stop_gradient(operator)
         position = jax.lax.stop_gradient(position)
         first = hierarchy.levels[0]
@@ -241,39 +243,86 @@ class Multigrid(eqx.Module):
             stencils.append(jax.ops.segment_sum(flat, seg, num_segments=coarse.cells * coarse.width**2)
                             .reshape(coarse.cells, coarse.width**2))
         coarse_cholesky = _dense_cholesky(hierarchy.levels[-1], stencils[-1])
-        inverse_diagonals = [1.0 / smoother.diagonal]  # computed once here, not per CG iteration
+        inverse_diagonals = []
         for level, st in zip(hierarchy.levels[:-1], stencils[:-1]):
             centre = st[:, level.radius * level.width + level.radius]
             inverse_diagonals.append(jnp.where(centre > 0, 1.0 / jnp.where(centre > 0, centre, 1.0), 0.0))
-        return cls(hierarchy=hierarchy, operator=smoother, row=row, prolongation=weight,
-                   stencils=tuple(stencils[:-1]), inverse_diagonals=tuple(inverse_diagonals),
-                   coarse_cholesky=coarse_cholesky, active_cells=active_cells, active_neighbours=active_neighbours)
+        return cls(row=row, prolongation=weight, stencils=tuple(stencils[:-1]),
+                   inverse_diagonals=tuple(inverse_diagonals), coarse_cholesky=coarse_cholesky,
+                   active_cells=active_cells, active_neighbours=active_neighbours,
+                   built_step=jnp.asarray(step, jnp.int32))
+
+    @classmethod
+    def unbuilt(cls, hierarchy: Hierarchy, particles: int, dtype) -> "CoarseLevels":
+        """Zeros of the levels' shapes, marked as too old to use: what a run starts from
+        (the first step builds them)."""
+        from .pressure import PoissonOperator
+
+        operator = PoissonOperator(j=jnp.zeros((particles, 1), jnp.int32), coupling=jnp.zeros((particles, 1), dtype),
+                                   diagonal=jnp.ones(particles, dtype), unknown=jnp.zeros(particles, bool))
+        shapes = jax.eval_shape(lambda: cls.build(hierarchy, operator, jnp.zeros((particles, 2), dtype)))
+        zeros = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), shapes)
+        return eqx.tree_at(lambda c: c.built_step, zeros, jnp.asarray(-MAX_AGE, jnp.int32))
+
+
+class Multigrid(eqx.Module):
+    """The V-cycle preconditioner ``z = M r`` for one PPE operator: :class:`CoarseLevels`
+    (built now or kept from an earlier step) and the particle level's smoother."""
+
+    hierarchy: Hierarchy
+    operator: object  # the particle level's smoothing operator (pressure.PoissonOperator by default)
+    inverse_diagonal: Float[Array, " n"]  # its Jacobi smoother
+    prolongation: Float[Array, " n"]  # 1 on PPE unknowns (of both the levels' build and now), 0 elsewhere
+    coarse: CoarseLevels
+
+    @classmethod
+    def build(cls, hierarchy: Hierarchy, operator, position: Float[Array, "n 2"], smoother=None,
+              coarse: CoarseLevels | None = None) -> "Multigrid":
+        """The V-cycle for ``operator`` (a :class:`mpsjax.pressure.PoissonOperator`, whose
+        pair coefficients give the Galerkin coarse levels) at ``position``; with ``coarse``,
+        those levels instead (built at an earlier step), restricted to today's unknowns.
+
+        ``smoother``: the operator the particle level smooths with (default ``operator``),
+        an SPD operator module with a ``diagonal``, on the same unknowns. The projection
+        (``EC``) solves ``D M D^T``, whose pairs reach two hops and have no coefficient
+        table, so its coarse levels come from the compact Laplacian ``L``, while smoothing
+        with ``D M D^T`` itself makes the cycle fit the system CG solves: CG iterations
+        66.7 -> 25.3 on the standing wave (dx 0.01 m, first 50 steps). The smoother stays
+        a contraction: ``lambda_max(D^-1 A)`` 1.89 by power iteration there and on the dam
+        break (``omega lambda_max`` 1.26 < 2), so the cycle stays SPD.
+        """
+        smoother = jax.lax.stop_gradient(operator if smoother is None else smoother)
+        if coarse is None:
+            coarse = CoarseLevels.build(hierarchy, operator, position)
+        prolongation = coarse.prolongation * jax.lax.stop_gradient(operator.unknown)
+        return cls(hierarchy=hierarchy, operator=smoother, inverse_diagonal=1.0 / smoother.diagonal,
+                   prolongation=prolongation, coarse=coarse)
 
     def __call__(self, r: Float[Array, " n"]) -> Float[Array, " n"]:
-        h = self.hierarchy
+        h, row = self.hierarchy, self.coarse.row
         rows = h.active if h.active is not None else h.levels[0].cells
 
         def restrict(v):
-            return jax.ops.segment_sum(self.prolongation * v, self.row, num_segments=rows)
+            return jax.ops.segment_sum(self.prolongation * v, row, num_segments=rows)
 
         def prolong(e):
-            if self.active_cells is not None:
+            if self.coarse.active_cells is not None:
                 e = materialised(e)
-            return self.prolongation * e[self.row]
+            return self.prolongation * e[row]
 
-        return _vcycle(self.operator, self.inverse_diagonals[0], restrict, prolong, r, h.sweeps,
+        return _vcycle(self.operator, self.inverse_diagonal, restrict, prolong, r, h.sweeps,
                        lambda rc: self._coarse(0, rc))
 
     def _coarse(self, index: int, r: Float[Array, " c"]) -> Float[Array, " c"]:
-        levels = self.hierarchy.levels
+        levels, c = self.hierarchy.levels, self.coarse
         if index == len(levels) - 1:
-            return jax.scipy.linalg.cho_solve((self.coarse_cholesky, True), r)
-        level, stencil = levels[index], self.stencils[index]
-        active = index == 0 and self.active_cells is not None
+            return jax.scipy.linalg.cho_solve((c.coarse_cholesky, True), r)
+        level, stencil = levels[index], c.stencils[index]
+        active = index == 0 and c.active_cells is not None
         if active:
             # empty rows (past the last occupied): zero residual, and no particle or stencil entry reads them
-            parent = _parent(level, levels[1], self.active_cells)
-            matvec = lambda x: _active_matvec(stencil, self.active_neighbours, x)  # noqa: E731
+            parent = _parent(level, levels[1], c.active_cells)
+            matvec = lambda x: _active_matvec(stencil, c.active_neighbours, x)  # noqa: E731
         else:
             parent = _parent(level, levels[index + 1], np.arange(level.cells))
             matvec = lambda x: _stencil_matvec(level, stencil, x)  # noqa: E731
@@ -284,7 +333,7 @@ class Multigrid(eqx.Module):
         def prolong(e):
             return (materialised(e) if active else e)[parent]
 
-        return _vcycle(matvec, self.inverse_diagonals[index + 1], restrict, prolong, r, self.hierarchy.sweeps,
+        return _vcycle(matvec, c.inverse_diagonals[index], restrict, prolong, r, self.hierarchy.sweeps,
                        lambda rc: self._coarse(index + 1, rc))
 
 

@@ -93,12 +93,17 @@ class Rollout(eqx.Module):
 
     @classmethod
     def build(cls, scene: Scene, config: Config, n_steps: int | None = None, *, horizon: float | None = None,
-              dt: float | None = None, capacity: int | None = None, checkpoint: int | None = 1) -> "Rollout":
+              dt: float | None = None, capacity: int | None = None, checkpoint: int | None = 1,
+              keep_coarse_levels: bool = False) -> "Rollout":
         """A rollout of ``scene`` with ``config`` for ``n_steps`` (or to ``horizon`` s).
 
         ``dt`` defaults to ``config.dt`` (fixed: the adaptive step of :func:`simulate`
         is not used here). ``capacity`` is the number of neighbour slots per particle;
         the default is jax-md's initial count times ``config.capacity_multiplier``.
+        ``keep_coarse_levels``: carry the multigrid's coarse levels between steps, as
+        :func:`simulate` does (:meth:`Model.initial_state`): 1.2-1.5x faster steps, but
+        a gradient stores them at every checkpoint (5,920 particles: 1.2 MB a state), so
+        the default rebuilds them every step.
         """
         dt = float(config.dt if dt is None else dt)
         validate(scene, config.replace(dt=dt))
@@ -111,7 +116,7 @@ class Rollout(eqx.Module):
         if checkpoint is not None and (checkpoint < 1 or n_steps % checkpoint):
             raise ConfigError("checkpoint", f"must be None or a divisor of n_steps = {n_steps}, got {checkpoint}")
         model = Model.build(scene, config)
-        initial = model.initial_state(scene)
+        initial = model.initial_state(scene, keep_coarse_levels)
         return cls(model=model, initial=initial, neighbours=model.allocate(initial, capacity),
                    n_steps=n_steps, dt=dt, checkpoint=checkpoint)
 

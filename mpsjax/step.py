@@ -54,6 +54,7 @@ class State(eqx.Module):
     time: Float[Array, ""]
     step: Int[Array, ""]
     moving: Bool[Array, " n"] | None = None  # particles following Model.motion (None: no motion)
+    coarse_levels: multigrid.CoarseLevels | None = None  # the multigrid's, kept between steps (None: not kept)
 
 
 class StepInfo(eqx.Module):
@@ -136,7 +137,18 @@ class Model:
 
     # ------------------------------------------------------------------ state
 
-    def initial_state(self, scene: Scene) -> State:
+    def initial_state(self, scene: Scene, keep_coarse_levels: bool = True) -> State:
+        """The state of ``scene`` at t = 0. ``keep_coarse_levels`` (with the multigrid
+        preconditioner): the state carries the V-cycle's coarse levels from step to step
+        (:class:`mpsjax.multigrid.CoarseLevels`), rebuilt only when the neighbour list is or
+        every :data:`mpsjax.multigrid.MAX_AGE` steps, instead of at every step. Measured
+        (``ab_step.py`` 61a6473 against the change, 12 rounds, 2026-12-22): 1.20x / 1.30x
+        (fastest / median) per step on the standing wave dx 0.01 m, 1.49x / 1.31x for
+        ``EC``, 1.17x / 1.14x for ``MPS`` on the dx 0.0035 m dam break, with the same CG
+        counts. They are 1.2 MB a state at 5,920 particles, which a gradient through a
+        :class:`~mpsjax.Rollout` stores at every checkpoint (2,000 steps: 2.96 -> 5.46 GB
+        checkpointing every step, 247 -> 359 MB every 40), so a Rollout does not keep them
+        unless asked."""
         dt = self.dtype
         velocity = jnp.asarray(scene.velocity, dt)
         moving = None
@@ -151,6 +163,8 @@ class Model:
             kind=jnp.asarray(scene.kind, jnp.int32),
             time=jnp.asarray(0.0, jnp.float64 if jax.config.jax_enable_x64 else jnp.float32),
             step=jnp.asarray(0, jnp.int32),
+            coarse_levels=multigrid.CoarseLevels.unbuilt(self.coarse_grids, scene.n, dt)
+            if keep_coarse_levels and self.coarse_grids is not None else None,
         )
 
     def allocate(self, state: State, capacity: int | None = None):
@@ -461,8 +475,20 @@ class Model:
             rhs = jnp.where(unknown, -source, 0.0)
             offset = 0.0
             guess = state.pressure if c.cg_warm_start else jnp.zeros_like(state.pressure)
-        mg = None if self.coarse_grids is None else multigrid.Multigrid.build(
-            self.coarse_grids, laplacian_operator, position_star, smoother=operator)
+        mg, coarse_levels = None, state.coarse_levels
+        if self.coarse_grids is not None:
+            def build():
+                return multigrid.CoarseLevels.build(self.coarse_grids, laplacian_operator, position_star, state.step)
+
+            if coarse_levels is None:  # none carried (initial_state): built for this step alone
+                levels = build()
+            else:  # rebuilt when the neighbour list is (a particle moved half the skin) or MAX_AGE old
+                age = state.step - coarse_levels.built_step
+                levels = coarse_levels = jax.lax.cond(
+                    neighbours.rebuilt(start_nbrs, nbrs) | (age < 0) | (age >= multigrid.MAX_AGE),
+                    build, lambda: coarse_levels)
+            mg = multigrid.Multigrid.build(self.coarse_grids, laplacian_operator, position_star, smoother=operator,
+                                           coarse=levels)
         p, solve_info = pressure.solve(operator, rhs, guess, c.cg_tol, c.cg_maxiter, c.cg_preconditioner, mg)
         p = jnp.where(unknown, offset + p, 0.0)
 
@@ -515,7 +541,7 @@ class Model:
             position_new = position_new + shift
 
         new_state = State(position=position_new, velocity=velocity_new, pressure=p, kind=kind,
-                          time=time_next, step=state.step + 1, moving=state.moving)
+                          time=time_next, step=state.step + 1, moving=state.moving, coarse_levels=coarse_levels)
         budget = None
         if c.budget:
             budget = self._budget(state, new_state, increments, wall_force if self.motion is not None else None,

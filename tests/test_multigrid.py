@@ -69,11 +69,62 @@ def test_occupied_cell_level_is_the_same_cycle_as_the_whole_grid(problem):
     active = multigrid.Hierarchy(origin=h.origin, spacing=h.spacing, levels=h.levels, sweeps=h.sweeps,
                                  active=pos.shape[0])  # one row per particle bounds the occupied cells
     compact = multigrid.Multigrid.build(active, op, pos)
-    occupied = np.unique(np.asarray(mg.row)[np.asarray(unknown)]).size
+    occupied = np.unique(np.asarray(mg.coarse.row)[np.asarray(unknown)]).size
     assert occupied < h.levels[0].cells  # the disc leaves cells of the grid empty
-    assert int(np.sum(np.asarray(compact.active_cells) < h.levels[0].cells)) == occupied
+    assert int(np.sum(np.asarray(compact.coarse.active_cells) < h.levels[0].cells)) == occupied
     m, m_compact = dense(mg, pos.shape[0]), dense(compact, pos.shape[0])
     np.testing.assert_allclose(m_compact, m, rtol=0, atol=1e-12 * np.abs(m).max())
+
+
+def test_coarse_levels_of_an_earlier_operator_keep_the_cycle_spd_on_todays_unknowns(problem):
+    """Coarse levels built at other positions and unknowns (``CoarseLevels``, kept between
+    steps): the cycle is still symmetric positive definite on today's unknowns and leaves
+    today's Dirichlet rows decoupled, so CG reaches the same solution."""
+    pos, op, unknown, mg = problem
+    n = pos.shape[0]
+    pos_now, op_now, unknown_now = ppe_problem(21, 8 * L0, seed=1)  # another jitter, a smaller disc
+    kept = multigrid.Multigrid.build(mg.hierarchy, op_now, pos_now, coarse=mg.coarse)
+    m = dense(kept, n)
+    u = np.asarray(unknown_now)
+    m_uu = m[np.ix_(u, u)]
+    np.testing.assert_allclose(m_uu, m_uu.T, rtol=0, atol=1e-12 * np.abs(m_uu).max())  # round-off
+    assert np.linalg.eigvalsh(m_uu).min() > 0
+    assert np.abs(m[np.ix_(~u, u)]).max() == 0 and np.abs(m[np.ix_(u, ~u)]).max() == 0
+    b = jnp.where(unknown_now, jnp.asarray(np.random.default_rng(2).normal(size=n)), 0.0)
+    x, _ = pressure.solve(op_now, b, jnp.zeros(n), 1e-10, 500, "multigrid", kept)
+    np.testing.assert_allclose(np.asarray(x), np.linalg.solve(dense(op_now, n), np.asarray(b)), rtol=1e-8, atol=1e-12)
+
+
+def test_kept_coarse_levels_give_the_step_its_answer_and_are_rebuilt_with_the_neighbour_list():
+    """40 steps of the standing wave (2,534 particles, multigrid) carrying the coarse levels
+    (``initial_state``'s default) against rebuilding them every step: the same CG counts to
+    within one iteration on average, the same flow to the solve's tolerance, and the levels
+    rebuilt at every neighbour rebuild and at least every ``MAX_AGE`` steps."""
+    scene = scenes.build("standing-wave", dx=0.016)
+    model = Model.build(scene, Config(dt=1e-3, cg_preconditioner="multigrid"))
+    step = jax.jit(model.step)
+    runs = {}
+    for keep in (True, False):
+        state = model.initial_state(scene, keep_coarse_levels=keep)
+        nbrs = model.allocate(state)
+        iterations, built = [], []
+        for _ in range(40):
+            state, nbrs, info = step(state, nbrs, Params(), 1e-3)
+            iterations.append(int(info.cg_iterations))
+            if keep:
+                built.append((int(state.coarse_levels.built_step), bool(info.rebuilt), int(state.step) - 1))
+        runs[keep] = state, np.mean(iterations), built
+    (kept, it_kept, built), (fresh, it_fresh, _) = runs[True], runs[False]
+    assert fresh.coarse_levels is None
+    assert abs(it_kept - it_fresh) <= 1.0
+    # each pressure solved to ||r|| <= 1e-8 ||b|| (measured: the final pressures 8e-10 of the
+    # largest apart); over 40 steps the positions moved 3e-12 m apart (measured; 13.3 and 13.2
+    # CG iterations, one neighbour rebuild, so mostly the MAX_AGE rule)
+    np.testing.assert_allclose(np.asarray(kept.position), np.asarray(fresh.position), rtol=0, atol=1e-10)
+    for built_step, rebuilt, step_index in built:
+        if rebuilt:
+            assert built_step == step_index
+        assert 0 <= step_index - built_step < multigrid.MAX_AGE
 
 
 def test_hierarchy_stores_occupied_cells_only_for_sparse_domains():
