@@ -185,3 +185,20 @@ def test_gradient_is_the_same_with_either_preconditioner():
         # the 1e-4 of the finite-difference check (tests/test_rollouts.py)
         assert float(getattr(grads["multigrid"], name)) == pytest.approx(float(getattr(grads["jacobi"], name)),
                                                                         rel=1e-6), name
+
+
+def test_gradient_through_kept_coarse_levels_is_the_same():
+    """A Rollout that carries the coarse levels (``keep_coarse_levels=True``) differentiates
+    as one that rebuilds them every step: they carry no gradient (built from the operator
+    with the gradient stopped), and both solves reach the same 1e-8 relative residual."""
+    scene = scenes.build("standing-wave", dx=0.05)
+    config = Config(schemes=Schemes.parse("MPS-HS-HL-ECS-GC-DS"), dt=1.25e-3, adaptive_dt=False,
+                    cg_preconditioner="multigrid")
+    grads = {}
+    for keep in (False, True):
+        roll = Rollout.build(scene, config, 20, keep_coarse_levels=keep)
+        error = standing_wave_error(roll, scene)
+        grads[keep] = jax.jit(jax.grad(lambda p: error(roll(p))))(Params())
+    for name in ("ds_strength", "ecs_scale", "viscosity"):
+        # as test_gradient_is_the_same_with_either_preconditioner: two CG paths to 1e-8
+        assert float(getattr(grads[True], name)) == pytest.approx(float(getattr(grads[False], name)), rel=1e-6), name
