@@ -45,6 +45,7 @@ import numpy as np
 from jaxtyping import Array, Float, Int
 
 from .operators import materialised
+from .pressure import PoissonOperator
 
 OMEGA = 2.0 / 3.0
 COARSEST = 256  # default: cells at most on the level solved exactly
@@ -256,8 +257,6 @@ class CoarseLevels(eqx.Module):
     def unbuilt(cls, hierarchy: Hierarchy, particles: int, dtype) -> "CoarseLevels":
         """Zeros of the levels' shapes, marked as too old to use: what a run starts from
         (the first step builds them)."""
-        from .pressure import PoissonOperator
-
         operator = PoissonOperator(j=jnp.zeros((particles, 1), jnp.int32), coupling=jnp.zeros((particles, 1), dtype),
                                    diagonal=jnp.ones(particles, dtype), unknown=jnp.zeros(particles, bool))
         shapes = jax.eval_shape(lambda: cls.build(hierarchy, operator, jnp.zeros((particles, 2), dtype)))

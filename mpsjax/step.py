@@ -477,18 +477,16 @@ class Model:
             guess = state.pressure if c.cg_warm_start else jnp.zeros_like(state.pressure)
         mg, coarse_levels = None, state.coarse_levels
         if self.coarse_grids is not None:
-            def build():
-                return multigrid.CoarseLevels.build(self.coarse_grids, laplacian_operator, position_star, state.step)
-
-            if coarse_levels is None:  # none carried (initial_state): built for this step alone
-                levels = build()
-            else:  # rebuilt when the neighbour list is (a particle moved half the skin) or MAX_AGE old
+            if coarse_levels is not None:
+                # carried: rebuilt when the list is (a particle moved half the skin) or MAX_AGE steps old
                 age = state.step - coarse_levels.built_step
-                levels = coarse_levels = jax.lax.cond(
+                coarse_levels = jax.lax.cond(
                     neighbours.rebuilt(start_nbrs, nbrs) | (age < 0) | (age >= multigrid.MAX_AGE),
-                    build, lambda: coarse_levels)
+                    lambda: multigrid.CoarseLevels.build(self.coarse_grids, laplacian_operator, position_star,
+                                                         state.step),
+                    lambda: coarse_levels)
             mg = multigrid.Multigrid.build(self.coarse_grids, laplacian_operator, position_star, smoother=operator,
-                                           coarse=levels)
+                                           coarse=coarse_levels)  # None: built for this step alone
         p, solve_info = pressure.solve(operator, rhs, guess, c.cg_tol, c.cg_maxiter, c.cg_preconditioner, mg)
         p = jnp.where(unknown, offset + p, 0.0)
 
