@@ -141,14 +141,9 @@ class Model:
         """The state of ``scene`` at t = 0. ``keep_coarse_levels`` (with the multigrid
         preconditioner): the state carries the V-cycle's coarse levels from step to step
         (:class:`mpsjax.multigrid.CoarseLevels`), rebuilt only when the neighbour list is or
-        every :data:`mpsjax.multigrid.MAX_AGE` steps, instead of at every step. Measured
-        (``ab_step.py`` 61a6473 against the change, 12 rounds, 2026-12-22): 1.20x / 1.30x
-        (fastest / median) per step on the standing wave dx 0.01 m, 1.49x / 1.31x for
-        ``EC``, 1.17x / 1.14x for ``MPS`` on the dx 0.0035 m dam break, with the same CG
-        counts. They are 1.2 MB a state at 5,920 particles, which a gradient through a
-        :class:`~mpsjax.Rollout` stores at every checkpoint (2,000 steps: 2.96 -> 5.46 GB
-        checkpointing every step, 247 -> 359 MB every 40), so a Rollout does not keep them
-        unless asked."""
+        every :data:`mpsjax.multigrid.MAX_AGE` steps: 1.2-1.5x faster steps, the same CG
+        counts (docs/numerics.md section 1, where the memory a gradient then stores is
+        measured too; a :class:`~mpsjax.Rollout` does not keep them unless asked)."""
         dt = self.dtype
         velocity = jnp.asarray(scene.velocity, dt)
         moving = None
@@ -475,13 +470,14 @@ class Model:
             rhs = jnp.where(unknown, -source, 0.0)
             offset = 0.0
             guess = state.pressure if c.cg_warm_start else jnp.zeros_like(state.pressure)
+        rebuilt = neighbours.rebuilt(start_nbrs, nbrs)  # at r^k or at r*
         mg, coarse_levels = None, state.coarse_levels
         if self.coarse_grids is not None:
             if coarse_levels is not None:
                 # carried: rebuilt when the list is (a particle moved half the skin) or MAX_AGE steps old
                 age = state.step - coarse_levels.built_step
                 coarse_levels = jax.lax.cond(
-                    neighbours.rebuilt(start_nbrs, nbrs) | (age < 0) | (age >= multigrid.MAX_AGE),
+                    rebuilt | (age < 0) | (age >= multigrid.MAX_AGE),
                     lambda: multigrid.CoarseLevels.build(self.coarse_grids, laplacian_operator, position_star,
                                                          state.step),
                     lambda: coarse_levels)
@@ -544,7 +540,7 @@ class Model:
         if c.budget:
             budget = self._budget(state, new_state, increments, wall_force if self.motion is not None else None,
                                   displacements)
-        info = self._info(new_state, dt, solve_info, surface, neighbours.rebuilt(start_nbrs, nbrs), list_overflow,
+        info = self._info(new_state, dt, solve_info, surface, rebuilt, list_overflow,
                           crowded, budget)
         return new_state, nbrs, info
 
