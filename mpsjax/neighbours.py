@@ -11,6 +11,9 @@
   enough. Its cell grid wraps periodically, so the box is padded by one cutoff on every
   side of the scene's domain (free-space displacements are used, so wrapped cells only
   add candidates, never pairs).
+* A rebuild (:func:`rebuild`) is jax-md's cell-list search with its own compaction of
+  each row's candidates: the same list, in the same order, in 4.7 ms instead of 10.7 at
+  6,930 particles (the dam break rebuilds every 3-8 steps).
 * Overflow is reported through ``did_buffer_overflow`` (sticky inside a scan): the
   driver reallocates (at least 1.15x the capacity) and redoes the chunk.
 """
@@ -23,8 +26,12 @@ import importlib.util
 import sys
 import types
 
+import jax
 import jax.numpy as jnp
 import numpy as np
+from jaxtyping import Array, Float
+
+from .operators import first_true_columns
 
 
 def _import_jax_md_partition() -> tuple[types.ModuleType, types.ModuleType]:
@@ -100,8 +107,13 @@ class NeighbourSearch:
         return nbrs
 
     def update(self, position, nbrs: partition.NeighborList) -> partition.NeighborList:
-        """Jittable update at the static capacity of ``nbrs``."""
-        return nbrs.update(position - jnp.asarray(self.origin, dtype=position.dtype))
+        """Jittable update at the static capacity of ``nbrs``: rebuilt (:func:`rebuild`)
+        when some particle moved more than half the skin since the last build, as jax-md's
+        ``update`` decides it (its threshold, in its float32)."""
+        shifted = position - jnp.asarray(self.origin, dtype=position.dtype)
+        moved = jnp.sum((shifted - nbrs.reference_position) ** 2, axis=1)
+        threshold = jnp.float32(self.skin / 2) ** 2
+        return jax.lax.cond(jnp.any(moved > threshold), lambda: rebuild(shifted, nbrs, self.cutoff), lambda: nbrs)
 
 
 def make(domain_lo, domain_hi, radius: float, skin: float, capacity_multiplier: float) -> NeighbourSearch:
@@ -122,6 +134,42 @@ def make(domain_lo, domain_hi, radius: float, skin: float, capacity_multiplier: 
         skin=float(skin),
         capacity_multiplier=float(capacity_multiplier),
     )
+
+
+REBUILD_UNROLL = 3
+"""Slots taken per iteration of the rebuild's compaction scan (:func:`rebuild`): 2.26 / 1.56 /
+1.77 ms with 1 / 3 / 5 at 6,930 particles, 180 candidates, 45 slots (2-core EPYC, 2026-12-23)."""
+
+
+def rebuild(position: Float[Array, "n 2"], nbrs: partition.NeighborList, cutoff: float) -> partition.NeighborList:
+    """``nbrs`` rebuilt at ``position`` (in the padded box), at its static capacity.
+
+    jax-md's cell list (cells of one cutoff) gives each particle the ids of the 3 x 3 cells
+    around it, 9 x the cell capacity candidates (180 at 6,930 particles), those farther than
+    the cutoff already set to ``n``. jax-md then recomputes every candidate's distance and
+    packs the row with a cumulative sum and a scatter: 8 of the 10.7 ms of a rebuild on the
+    2-core EPYC. Here the row is packed from the candidate mask with
+    :func:`mpsjax.operators.first_true_columns` (1.6 ms): the same ids in the same order,
+    so the list, and every result, are bit-for-bit jax-md's (``tests/test_neighbours.py``).
+    A row with more neighbours than slots, or a cell with more particles than its capacity,
+    sets jax-md's (sticky) overflow bits, and the driver reallocates.
+    """
+    n = position.shape[0]
+    cells = nbrs.cell_list_fn.update(position, nbrs.cell_list_capacity)
+    grid, cell_capacity = cells.id_buffer.shape[:2], cells.id_buffer.shape[2]
+    around = np.array([(a, b) for a in (-1, 0, 1) for b in (-1, 0, 1)], np.int32)  # jax-md's order
+    cell = jnp.mod(cells.particle_cell_id[:, None, :] + around[None], jnp.array(grid[::-1], jnp.int32))
+    flat = (cell[..., 0] + cell[..., 1] * grid[1]).ravel()
+    candidate = cells.id_buffer.reshape(-1, cell_capacity)[flat].reshape(n, -1)
+    candidate_position = cells.position_buffer.reshape(-1, cell_capacity, 2)[flat].reshape(n, -1, 2)
+    distance_sq = jnp.sum((position[:, None, :] - candidate_position) ** 2, axis=-1)
+    inside = (distance_sq < cutoff**2) & (candidate < n) & (candidate != jnp.arange(n)[:, None])
+    source, left_over = first_true_columns(inside, nbrs.idx.shape[1], unroll=REBUILD_UNROLL)
+    m = candidate.shape[1]
+    idx = jnp.where(source < m, jnp.take_along_axis(candidate, jnp.minimum(source, m - 1), axis=1), n)
+    error = nbrs.error.update(partition.PartitionErrorCode.CELL_LIST_OVERFLOW, cells.did_buffer_overflow)
+    error = error.update(partition.PartitionErrorCode.NEIGHBOR_LIST_OVERFLOW, left_over)
+    return dataclasses.replace(nbrs, idx=idx.astype(nbrs.idx.dtype), reference_position=position, error=error)
 
 
 def rebuilt(old: partition.NeighborList, new: partition.NeighborList):

@@ -75,7 +75,7 @@ class Pairs(eqx.Module):
         n, m = self.j.shape
         if slots >= m:
             return self, jnp.asarray(False)
-        source, crowded = _set_slots(self.within(radius), slots)
+        source, crowded = first_true_columns(self.within(radius), slots)
         filled = source < m
         source = jnp.where(filled, source, 0)  # empty slots gather slot 0, masked out below
         packed = Pairs(
@@ -87,7 +87,8 @@ class Pairs(eqx.Module):
         return packed, crowded
 
 
-def _set_slots(inside: Bool[Array, "n m"], slots: int) -> tuple[Int[Array, "n k"], Bool[Array, ""]]:
+def first_true_columns(inside: Bool[Array, "n m"], slots: int,
+                       unroll: int | None = None) -> tuple[Int[Array, "n k"], Bool[Array, ""]]:
     """Per row, the indices of the first ``slots`` true entries of ``inside`` in order,
     then ``>= m`` (none left); and whether some row has true entries left over.
 
@@ -100,6 +101,10 @@ def _set_slots(inside: Bool[Array, "n m"], slots: int) -> tuple[Int[Array, "n k"
     2.4 ms for a sort (2-core EPYC, 2026-12-22). With two 32-bit words the fused kernel
     added 1-2 s of compile time and 145 MB of peak memory; a ``lax.scan`` of 6 bits per
     iteration cut that to 60 MB but made the step 10 % slower.
+
+    ``unroll``: take the bits in a ``lax.scan`` over the slots (``unroll`` per iteration)
+    instead: what the neighbour-list rebuild uses (:mod:`mpsjax.neighbours`, 180
+    candidates in three words), where the fused form compiled in 3.9 s against 0.3 s.
     """
     n, m = inside.shape
     dtype, width = (jnp.uint64, 64) if jax.config.jax_enable_x64 else (jnp.uint32, 32)
@@ -109,24 +114,33 @@ def _set_slots(inside: Bool[Array, "n m"], slots: int) -> tuple[Int[Array, "n k"
         chunk = inside[:, start:start + width]
         bit = jnp.left_shift(one, jnp.arange(chunk.shape[1], dtype=dtype))
         words.append(jnp.sum(jnp.where(chunk, bit, jnp.asarray(0, dtype)), axis=1, dtype=dtype))
-    columns = []
-    for _ in range(slots):
+
+    def take_lowest(words):
         if len(words) == 1:  # the common case: an empty word gives width >= m
             word = words[0]
-            columns.append(jax.lax.population_count((word & (~word + one)) - one).astype(jnp.int32))
-            words[0] = word & (word - one)
-            continue
+            return [word & (word - one)], jax.lax.population_count((word & (~word + one)) - one).astype(jnp.int32)
         source = jnp.full((n,), m, jnp.int32)
         taken = jnp.zeros((n,), bool)
+        words = list(words)
         for w, word in enumerate(words):
             use = ~taken & (word != 0)
             lowest = word & (~word + one)
             source = jnp.where(use, jax.lax.population_count(lowest - one).astype(jnp.int32) + width * w, source)
             words[w] = jnp.where(use, word & (word - one), word)
             taken = taken | use
-        columns.append(source)
+        return words, source
+
+    if unroll is None:
+        columns = []
+        for _ in range(slots):
+            words, column = take_lowest(words)
+            columns.append(column)
+        columns = jnp.stack(columns, axis=1)
+    else:
+        words, columns = jax.lax.scan(lambda w, _: take_lowest(w), words, None, length=slots, unroll=unroll)
+        columns = columns.T
     left_over = jnp.any(jnp.stack([word != 0 for word in words]))
-    return jnp.stack(columns, axis=1), left_over
+    return columns, left_over
 
 
 def pairs(position: Float[Array, "n 2"], idx: Int[Array, "n m"]) -> Pairs:

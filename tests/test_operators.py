@@ -97,16 +97,17 @@ def test_packed_pairs_give_the_sums_and_gradients_of_the_full_list():
                                rtol=1e-10, atol=1e-12)
 
 
-@pytest.mark.parametrize("m", [45, 70], ids=["one-word", "two-words"])
-def test_set_slots_takes_each_rows_true_entries_in_order(m):
+@pytest.mark.parametrize("unroll", [None, 3], ids=["fused", "scan"])
+@pytest.mark.parametrize("m", [45, 70, 180], ids=["one-word", "two-words", "three-words"])
+def test_first_true_columns_takes_each_rows_true_entries_in_order(m, unroll):
     inside = np.random.default_rng(m).random((200, m)) < 0.6
     slots = int(inside.sum(1).max())
-    source, left_over = operators._set_slots(jnp.asarray(inside), slots)
+    source, left_over = operators.first_true_columns(jnp.asarray(inside), slots, unroll)
     expected = np.full((200, slots), m)
     for i, row in enumerate(inside):
         expected[i, :row.sum()] = np.nonzero(row)[0]
     np.testing.assert_array_equal(np.minimum(np.asarray(source), m), expected)  # >= m: no entry
-    assert not bool(left_over) and bool(operators._set_slots(jnp.asarray(inside), slots - 1)[1])
+    assert not bool(left_over) and bool(operators.first_true_columns(jnp.asarray(inside), slots - 1, unroll)[1])
 
 
 def test_packed_pairs_report_a_row_that_does_not_fit():
