@@ -59,8 +59,11 @@ gains little (dam break 9,198: 27.6). Any factor > 0 keeps the cycle SPD; the re
 compounds it (top eigenvalue of ``M A`` 2.9 at 1.8 on the 3-level test problem), so the
 two-grid bound of 2 does not apply."""
 MAX_AGE = 16
-"""Steps after which ``Model.step`` rebuilds the coarse levels even if the neighbour list
-was not rebuilt (:class:`CoarseLevels`: 16 steps cost no CG iterations where measured)."""
+"""Steps after which ``Model.step`` rebuilds the coarse levels (:class:`CoarseLevels`: 16
+steps cost no CG iterations where measured). Until 2026-12-22 they were also rebuilt with
+the neighbour list; without that, ``ab_step.py`` (12 rounds, 2026-12-23): dam break dx
+0.0035 m ``MPS`` 1.03x / 1.03x (fastest / median), CG 17.70 -> 17.55; standing wave dx
+0.01 m dt 1e-3 default preset 1.06x / 1.04x, CG 15.15 -> 15.45."""
 ACTIVE_FRACTION = 0.3
 """Level 1 stores only its occupied cells when the particles that can be PPE unknowns are
 at most this fraction of its cells (:attr:`Hierarchy.active`). Measured per step (dam

@@ -140,8 +140,8 @@ class Model:
     def initial_state(self, scene: Scene, keep_coarse_levels: bool = True) -> State:
         """The state of ``scene`` at t = 0. ``keep_coarse_levels`` (with the multigrid
         preconditioner): the state carries the V-cycle's coarse levels from step to step
-        (:class:`mpsjax.multigrid.CoarseLevels`), rebuilt only when the neighbour list is or
-        every :data:`mpsjax.multigrid.MAX_AGE` steps: 1.2-1.5x faster steps, the same CG
+        (:class:`mpsjax.multigrid.CoarseLevels`), rebuilt every
+        :data:`mpsjax.multigrid.MAX_AGE` steps: 1.2-1.5x faster steps, the same CG
         counts (docs/numerics.md section 1, where the memory a gradient then stores is
         measured too; a :class:`~mpsjax.Rollout` does not keep them unless asked)."""
         dt = self.dtype
@@ -474,10 +474,11 @@ class Model:
         mg, coarse_levels = None, state.coarse_levels
         if self.coarse_grids is not None:
             if coarse_levels is not None:
-                # carried: rebuilt when the list is (a particle moved half the skin) or MAX_AGE steps old
+                # carried: rebuilt when MAX_AGE steps old (not with the neighbour list, which the
+                # dam break rebuilds every 3-5 steps: 1.03-1.06x faster steps, CG +-2 %)
                 age = state.step - coarse_levels.built_step
                 coarse_levels = jax.lax.cond(
-                    rebuilt | (age < 0) | (age >= multigrid.MAX_AGE),
+                    (age < 0) | (age >= multigrid.MAX_AGE),
                     lambda: multigrid.CoarseLevels.build(self.coarse_grids, laplacian_operator, position_star,
                                                          state.step),
                     lambda: coarse_levels)

@@ -95,11 +95,11 @@ def test_coarse_levels_of_an_earlier_operator_keep_the_cycle_spd_on_todays_unkno
     np.testing.assert_allclose(np.asarray(x), np.linalg.solve(dense(op_now, n), np.asarray(b)), rtol=1e-8, atol=1e-12)
 
 
-def test_kept_coarse_levels_give_the_step_its_answer_and_are_rebuilt_with_the_neighbour_list():
+def test_kept_coarse_levels_give_the_step_its_answer_and_are_rebuilt_every_max_age_steps():
     """40 steps of the standing wave (2,534 particles, multigrid) carrying the coarse levels
     (``initial_state``'s default) against rebuilding them every step: the same CG counts to
     within one iteration on average, the same flow to the solve's tolerance, and the levels
-    rebuilt at every neighbour rebuild and at least every ``MAX_AGE`` steps."""
+    rebuilt every ``MAX_AGE`` steps, whether the neighbour list was rebuilt or not."""
     scene = scenes.build("standing-wave", dx=0.016)
     model = Model.build(scene, Config(dt=1e-3, cg_preconditioner="multigrid"))
     step = jax.jit(model.step)
@@ -112,19 +112,16 @@ def test_kept_coarse_levels_give_the_step_its_answer_and_are_rebuilt_with_the_ne
             state, nbrs, info = step(state, nbrs, Params(), 1e-3)
             iterations.append(int(info.cg_iterations))
             if keep:
-                built.append((int(state.coarse_levels.built_step), bool(info.rebuilt), int(state.step) - 1))
+                built.append((int(state.coarse_levels.built_step), int(state.step) - 1))
         runs[keep] = state, np.mean(iterations), built
     (kept, it_kept, built), (fresh, it_fresh, _) = runs[True], runs[False]
     assert fresh.coarse_levels is None
     assert abs(it_kept - it_fresh) <= 1.0
     # each pressure solved to ||r|| <= 1e-8 ||b|| (measured: the final pressures 8e-10 of the
-    # largest apart); over 40 steps the positions moved 3e-12 m apart (measured; 13.3 and 13.2
-    # CG iterations, one neighbour rebuild, so mostly the MAX_AGE rule)
+    # largest apart); over 40 steps the positions moved 3.6e-12 m apart (measured 2026-12-23;
+    # 13.3 and 13.2 CG iterations)
     np.testing.assert_allclose(np.asarray(kept.position), np.asarray(fresh.position), rtol=0, atol=1e-10)
-    for built_step, rebuilt, step_index in built:
-        if rebuilt:
-            assert built_step == step_index
-        assert 0 <= step_index - built_step < multigrid.MAX_AGE
+    assert built == [(k - k % multigrid.MAX_AGE, k) for k in range(40)]
 
 
 def test_hierarchy_stores_occupied_cells_only_for_sparse_domains():
