@@ -73,6 +73,15 @@ break, full preset, A/B in one process, each variant twice, 2026-12-17): 0.82-0.
 (1.6) and the solitary flume (1.04) have fewer cells than particles."""
 
 
+CELLS_PER_PARTICLE = 0.5
+"""Rows of the occupied-cell level 1 per particle that can be a PPE unknown
+(:attr:`Hierarchy.active`). The unknowns are interior particles (full PND), about 4 to a
+cell of 2 l0 on a lattice: the dam break at dx 0.0035 m (5,200 non-dummy particles) had
+at most 1,327 occupied cells to 1 s, 3.1-3.2 unknowns per occupied cell (2026-12-23).
+Until then a row per particle was stored (5,200), 4x the cells in use, and every V-cycle
+swept them all."""
+
+
 @dataclasses.dataclass(frozen=True)
 class _Level:
     """A structured level: grid shape (cells per axis) and stencil radius (in cells)."""
@@ -103,7 +112,9 @@ class Hierarchy(eqx.Module):
     sweeps: int = eqx.field(static=True)
     active: int | None = eqx.field(static=True, default=None)
     """Rows of the level-1 stencil when only the occupied cells are stored (None: the
-    whole grid): at most one cell per particle, so the particle count bounds it."""
+    whole grid): :data:`CELLS_PER_PARTICLE` times the particles that can be unknowns. A
+    level with more occupied cells leaves the unknowns of the cells past its rows out of
+    the coarse levels (still an SPD cycle; only CG's iteration count can suffer)."""
 
     @classmethod
     def build(cls, domain_lo, domain_hi, l0: float, radius: float, sweeps: int = 1,
@@ -124,7 +135,7 @@ class Hierarchy(eqx.Module):
             levels.append(_Level(tuple((g + 1) // 2 for g in last.shape), max(1, (last.radius + 1) // 2)))
         active = None
         if particles is not None and len(levels) > 1 and particles <= ACTIVE_FRACTION * levels[0].cells:
-            active = particles
+            active = int(math.ceil(CELLS_PER_PARTICLE * particles))
         return cls(origin=tuple(float(v) for v in domain_lo), spacing=h, levels=tuple(levels), sweeps=sweeps,
                    active=active)
 
@@ -215,18 +226,23 @@ class CoarseLevels(eqx.Module):
         position = jax.lax.stop_gradient(position)
         first = hierarchy.levels[0]
         cell = hierarchy.cell_of(position)
-        weight = operator.unknown.astype(operator.diagonal.dtype)
+        coarsened = operator.unknown
         row, rows, active_cells, active_neighbours = cell, first.cells, None, None
         if hierarchy.active is not None:
-            # rows: the occupied cells in flat order (empty rows past the last: inert)
+            # rows: the first `rows` occupied cells in flat order (empty rows past the last:
+            # inert); the unknowns of occupied cells past them are left out of the coarse
+            # levels (their prolongation is 0: the cycle stays SPD, CG converges, slower)
             rows = hierarchy.active
             occupied = jnp.zeros(first.cells, bool).at[cell].max(operator.unknown)
             slot = jnp.cumsum(occupied) - 1
+            stored = occupied & (slot < rows)
             active_cells = jnp.nonzero(occupied, size=rows, fill_value=first.cells)[0]
-            row = jnp.where(operator.unknown, slot[cell], 0)
+            coarsened = operator.unknown & stored[cell]
+            row = jnp.where(coarsened, slot[cell], 0)
             _, target, inside = _stencil_targets(first, active_cells)
             flat = jnp.where(inside, target[..., 0] * first.shape[1] + target[..., 1], 0)
-            active_neighbours = jnp.where(inside & occupied[flat], slot[flat], rows)
+            active_neighbours = jnp.where(inside & stored[flat], slot[flat], rows)
+        weight = coarsened.astype(operator.diagonal.dtype)
         # A_1 = P^T A P: off-diagonal -K_ij at (cell_i, cell_j - cell_i), diagonal at (cell_i, 0)
         gy = first.shape[1]
         cj = cell[operator.j]
@@ -234,7 +250,8 @@ class CoarseLevels(eqx.Module):
         dy = jnp.clip(cj % gy - (cell % gy)[:, None], -first.radius, first.radius)
         entry = (dx + first.radius) * first.width + (dy + first.radius)
         segment = row[:, None] * first.width**2 + entry
-        off = -operator.coupling  # already zero unless both ends are unknowns (pressure.assemble)
+        # zero unless both ends are unknowns (pressure.assemble) and both are coarsened
+        off = -operator.coupling if hierarchy.active is None else -operator.coupling * (weight[:, None] * weight[operator.j])
         centre = first.radius * first.width + first.radius
         values = jnp.concatenate([off.ravel(), weight * operator.diagonal])
         segments = jnp.concatenate([segment.ravel(), row * first.width**2 + centre])

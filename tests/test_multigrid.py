@@ -76,6 +76,29 @@ def test_occupied_cell_level_is_the_same_cycle_as_the_whole_grid(problem):
     np.testing.assert_allclose(m_compact, m, rtol=0, atol=1e-12 * np.abs(m).max())
 
 
+def test_occupied_cell_level_too_small_for_the_occupied_cells_stays_spd_and_solves(problem):
+    """Fewer level-1 rows than occupied cells (``Hierarchy.active`` too small): the unknowns
+    of the cells past the last row are left out of the coarse levels, and the cycle is
+    still SPD on the unknowns, so CG reaches the dense solution."""
+    pos, op, unknown, mg = problem
+    n = pos.shape[0]
+    h = mg.hierarchy
+    occupied = np.unique(np.asarray(mg.coarse.row)[np.asarray(unknown)]).size
+    small = multigrid.Hierarchy(origin=h.origin, spacing=h.spacing, levels=h.levels, sweeps=h.sweeps,
+                                active=occupied // 2)
+    cut = multigrid.Multigrid.build(small, op, pos)
+    left_out = np.asarray(unknown) & (np.asarray(cut.prolongation) == 0)
+    assert left_out.sum() > 0.3 * np.asarray(unknown).sum()
+    m = dense(cut, n)
+    u = np.asarray(unknown)
+    m_uu = m[np.ix_(u, u)]
+    np.testing.assert_allclose(m_uu, m_uu.T, rtol=0, atol=1e-12 * np.abs(m_uu).max())  # round-off
+    assert np.linalg.eigvalsh(m_uu).min() > 0
+    b = jnp.where(unknown, jnp.asarray(np.random.default_rng(3).normal(size=n)), 0.0)
+    x, _ = pressure.solve(op, b, jnp.zeros(n), 1e-10, 500, "multigrid", cut)
+    np.testing.assert_allclose(np.asarray(x), np.linalg.solve(dense(op, n), np.asarray(b)), rtol=1e-8, atol=1e-12)
+
+
 def test_coarse_levels_of_an_earlier_operator_keep_the_cycle_spd_on_todays_unknowns(problem):
     """Coarse levels built at other positions and unknowns (``CoarseLevels``, kept between
     steps): the cycle is still symmetric positive definite on today's unknowns and leaves
@@ -126,7 +149,7 @@ def test_kept_coarse_levels_give_the_step_its_answer_and_are_rebuilt_every_max_a
 
 def test_hierarchy_stores_occupied_cells_only_for_sparse_domains():
     lo, hi = (0.0, 0.0), (40 * L0, 40 * L0)  # 21 x 21 cells of 2 l0
-    assert multigrid.Hierarchy.build(lo, hi, L0, 3.1 * L0, particles=100).active == 100  # 0.23 of the cells
+    assert multigrid.Hierarchy.build(lo, hi, L0, 3.1 * L0, particles=100).active == 50  # 0.23 of the cells
     assert multigrid.Hierarchy.build(lo, hi, L0, 3.1 * L0, particles=400).active is None
     assert multigrid.Hierarchy.build(lo, hi, L0, 3.1 * L0).active is None
 
