@@ -251,7 +251,9 @@ class CoarseLevels(eqx.Module):
         entry = (dx + first.radius) * first.width + (dy + first.radius)
         segment = row[:, None] * first.width**2 + entry
         # zero unless both ends are unknowns (pressure.assemble) and both are coarsened
-        off = -operator.coupling if hierarchy.active is None else -operator.coupling * (weight[:, None] * weight[operator.j])
+        off = -operator.coupling
+        if hierarchy.active is not None:
+            off = off * (weight[:, None] * weight[operator.j])
         centre = first.radius * first.width + first.radius
         values = jnp.concatenate([off.ravel(), weight * operator.diagonal])
         segments = jnp.concatenate([segment.ravel(), row * first.width**2 + centre])

@@ -11,9 +11,9 @@
   enough. Its cell grid wraps periodically, so the box is padded by one cutoff on every
   side of the scene's domain (free-space displacements are used, so wrapped cells only
   add candidates, never pairs).
-* A rebuild (:func:`rebuild`) is jax-md's cell-list search with its own compaction of
-  each row's candidates: the same list, in the same order, in 4.7 ms instead of 10.7 at
-  6,930 particles (the dam break rebuilds every 3-8 steps).
+* A rebuild (:func:`rebuild`) is jax-md's cell-list search with mpsjax's own packing of
+  each row's candidates: the same list, in the same order, in about 6 ms instead of
+  10.2-12.1 at 6,930 particles (the dam break rebuilds every 3-5 steps).
 * Overflow is reported through ``did_buffer_overflow`` (sticky inside a scan): the
   driver reallocates (at least 1.15x the capacity) and redoes the chunk.
 """

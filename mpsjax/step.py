@@ -470,7 +470,6 @@ class Model:
             rhs = jnp.where(unknown, -source, 0.0)
             offset = 0.0
             guess = state.pressure if c.cg_warm_start else jnp.zeros_like(state.pressure)
-        rebuilt = neighbours.rebuilt(start_nbrs, nbrs)  # at r^k or at r*
         mg, coarse_levels = None, state.coarse_levels
         if self.coarse_grids is not None:
             if coarse_levels is not None:
@@ -541,6 +540,7 @@ class Model:
         if c.budget:
             budget = self._budget(state, new_state, increments, wall_force if self.motion is not None else None,
                                   displacements)
+        rebuilt = neighbours.rebuilt(start_nbrs, nbrs)  # at r^k or at r*
         info = self._info(new_state, dt, solve_info, surface, rebuilt, list_overflow,
                           crowded, budget)
         return new_state, nbrs, info
