@@ -145,10 +145,10 @@ def rebuild(position: Float[Array, "n 2"], nbrs: partition.NeighborList, cutoff:
     """``nbrs`` rebuilt at ``position`` (in the padded box), at its static capacity.
 
     jax-md's cell list (cells of one cutoff) gives each particle the ids of the 3 x 3 cells
-    around it, 9 x the cell capacity candidates (180 at 6,930 particles), those farther than
-    the cutoff already set to ``n``. jax-md then recomputes every candidate's distance and
-    packs the row with a cumulative sum and a scatter: 8 of the 10.7 ms of a rebuild on the
-    2-core EPYC. Here the row is packed from the candidate mask with
+    around it, 9 x the cell capacity candidates (180 at 6,930 particles). jax-md masks them
+    by distance, then recomputes every candidate's distance and packs the row with a
+    cumulative sum and a scatter: 8 of the 10.7 ms of its rebuild on the 2-core EPYC. Here
+    the distances are computed once and the row is packed from the mask with
     :func:`mpsjax.operators.first_true_columns` (1.6 ms): the same ids in the same order,
     so the list, and every result, are bit-for-bit jax-md's (``tests/test_neighbours.py``).
     A row with more neighbours than slots, or a cell with more particles than its capacity,
@@ -169,7 +169,7 @@ def rebuild(position: Float[Array, "n 2"], nbrs: partition.NeighborList, cutoff:
     idx = jnp.where(source < m, jnp.take_along_axis(candidate, jnp.minimum(source, m - 1), axis=1), n)
     error = nbrs.error.update(partition.PartitionErrorCode.CELL_LIST_OVERFLOW, cells.did_buffer_overflow)
     error = error.update(partition.PartitionErrorCode.NEIGHBOR_LIST_OVERFLOW, left_over)
-    return dataclasses.replace(nbrs, idx=idx.astype(nbrs.idx.dtype), reference_position=position, error=error)
+    return dataclasses.replace(nbrs, idx=idx, reference_position=position, error=error)
 
 
 def rebuilt(old: partition.NeighborList, new: partition.NeighborList):
