@@ -59,14 +59,24 @@ class SimulationError(RuntimeError):
         super().__init__(f"{reason} at step {step}, t = {time:.6g} s{': ' + detail if detail else ''}")
 
 
+FRAME_FIELDS = ("time", "step", "position", "velocity", "pressure")
+
+
 @dataclasses.dataclass
 class Run:
-    """A finished (or failed) run: the arrays of the HDF5 file, in memory."""
+    """A finished (or failed) run: its per-step records and final state in memory, and its
+    frames (``frames[name]``, ``name`` in :data:`FRAME_FIELDS`, stacked over the frames).
+
+    A run that wrote a file reads its frames back from it on first use (every frame of the
+    file, so a resumed run's from time 0), instead of holding them while it runs: a frame
+    of the seed's solitary wave is 2 MB, and 190 of them, plus their stacked copy, made the
+    run's memory grow by 0.8 GB. A run without a file holds its frames in ``memory_frames``.
+    """
 
     scene: Scene
     config: Config
     params: Params
-    frames: dict[str, np.ndarray]
+    memory_frames: dict[str, np.ndarray] | None
     steps: dict[str, np.ndarray]
     gauge_names: tuple[str, ...]
     probe_names: tuple[str, ...]
@@ -74,6 +84,15 @@ class Run:
     state: State
     path: str | None = None
     budget_names: tuple[str, ...] = ()
+
+    @functools.cached_property
+    def frames(self) -> dict[str, np.ndarray]:
+        if self.memory_frames is not None:
+            return self.memory_frames
+        import h5py
+
+        with h5py.File(self.path, "r") as f:
+            return {name: f[f"frames/{name}"][()] for name in FRAME_FIELDS}
 
     def probe(self, name: str) -> np.ndarray:
         if name in self.gauge_names:
@@ -262,9 +281,11 @@ def simulate(
 
     gauge_names = tuple(g.name for g in scene.gauges)
     probe_names = tuple(p.name for p in scene.pressure_probes)
-    frames = {k: [] for k in ("time", "step", "position", "velocity", "pressure")}
+    frames = {k: [] for k in FRAME_FIELDS}
 
     def keep_frame(st: State):
+        if writer is not None:
+            return  # the file holds them (Run.frames)
         frames["time"].append(float(st.time))
         frames["step"].append(int(st.step))
         frames["position"].append(np.asarray(st.position))
@@ -373,7 +394,7 @@ def simulate(
     stats["particles"] = scene.n
     stats["fluid_particles"] = scene.n_fluid
     stats["particle_steps_per_second"] = scene.n * n_steps / max(stats["run_time_s"], 1e-12)
-    frames_np = {k: np.asarray(v) for k, v in frames.items()}
-    return Run(scene=scene, config=config, params=params, frames=frames_np, steps=merged,
+    frames_np = {k: np.asarray(v) for k, v in frames.items()} if writer is None else None
+    return Run(scene=scene, config=config, params=params, memory_frames=frames_np, steps=merged,
                gauge_names=gauge_names, probe_names=probe_names, stats=stats, state=state, path=path,
                budget_names=budget_names)

@@ -59,6 +59,17 @@ def test_crowded_packed_copies_widen_and_the_list_keeps_its_slots(ample, monkeyp
     np.testing.assert_allclose(run.state.pressure, ample.state.pressure, rtol=1e-8, atol=1e-6)
 
 
+def test_a_run_with_a_file_reads_its_frames_from_it(ample, tmp_h5):
+    # the frames are not held while the run goes (memory would grow with every frame);
+    # Run.frames reads the file's, which are the frames a run without a file holds
+    run = simulate(small(), Config(**CFG), out=tmp_h5, progress=False)
+    assert run.memory_frames is None and ample.memory_frames is not None
+    assert run.frames.keys() == ample.frames.keys()
+    np.testing.assert_array_equal(run.frames["time"], ample.frames["time"])  # 0, 0.05, ..., 0.2
+    np.testing.assert_array_equal(run.frames["step"], ample.frames["step"])
+    np.testing.assert_array_equal(run.frames["position"], ample.frames["position"])  # same steps, float64 file
+
+
 def test_resume_gives_the_same_final_state(ample, tmp_h5):
     simulate(small(), Config(**{**CFG, "t_end": 0.1}), out=tmp_h5, progress=False)
     resumed = simulate(small(), Config(**CFG), resume=tmp_h5, progress=False)
