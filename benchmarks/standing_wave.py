@@ -1,9 +1,9 @@
 """The seed's Fig. 2 study: the 7 cumulative presets on the standing wave.
 
-Runs each preset (one process each, sequentially: the machine has 2 cores), writes
-HDF5 runs to benchmarks/results/runs/ (not committed), and collects
-benchmarks/results/standing_wave.json plus standing_wave.png (centre elevation against
-the second-order theory, and wave energy against time).
+Runs each preset at the seed's step (`--seed-settings`; or `--dt`), one process each,
+sequentially (the machine has 2 cores); writes HDF5 runs to benchmarks/results/runs/ (not
+committed) and collects benchmarks/results/standing_wave.json plus standing_wave.png (centre
+elevation against the second-order theory, and wave energy against time).
 
     python benchmarks/standing_wave.py --dx 0.02 --t-end 10
     python benchmarks/standing_wave.py --dx 0.01 --t-end 10 --out benchmarks/results/standing_wave_dx0.01.json
@@ -37,8 +37,7 @@ def run_preset(preset: str, dx: float, t_end: float, path: str, dt: float | None
     clean timing); the HDF5 file ``path`` holds the result, stdout the one-screen summary."""
     cmd = [sys.executable, "-m", "mpsjax.cli", "run", "standing-wave", "--schemes", preset, "--dx",
            str(dx), "--t-end", str(t_end), "--out", path, "--no-progress", "--hl-form", hl_form, *extra]
-    if dt:
-        cmd += ["--dt", str(dt)]
+    cmd += ["--dt", str(dt)] if dt else ["--seed-settings"]  # the seed's Fig. 2 ran at the seed's step
     return subprocess.run(cmd, capture_output=True, text=True)
 
 

@@ -13,6 +13,17 @@ def test_flat_potential_energy_of_full_rows():
     assert flat_potential_energy(40, 1.0, 0.1, 1000.0, 10.0) == pytest.approx(1000 * 0.01 * 10 * 10 * 0.8)
 
 
+@pytest.mark.parametrize("dx, dt", [
+    (0.02, 5e-4),   # the seed's step scaled with dx: 2x it halves the energy kept at 10 s (FINE_DX)
+    (0.01, 1e-3),   # 4x the seed's 2.5e-4 s: rms_error_3T and energy at 10 s kept (FINE_DX)
+    (0.005, 5e-4),  # 4x the seed's step scaled with dx, at the same Courant number as dx 0.01 m
+])
+def test_default_step_is_four_seed_steps_at_fine_resolution_only(dx, dt):
+    scene = scenes.build("standing-wave", dx=dx)
+    assert scene.defaults["dt"] == pytest.approx(dt, rel=1e-12)
+    assert scene.info["seed_dt"] == pytest.approx(2.5e-4 * dx / 0.01, rel=1e-12)
+
+
 def test_initial_gauges_read_the_initial_surface():
     scene = scenes.build("standing-wave", dx=0.01)
     from mpsjax.report import surface_profile

@@ -12,14 +12,21 @@ from ..theory.standing_wave import StandingWave
 
 
 SEED_DT = 2.5e-4
-"""The default time step at dx = 0.01 m (s), scaled with dx and capped at 1e-3 s: the seed
-study's. 4x it keeps the default preset's 3-period error (rms_error_3T 0.154 against 0.144
-at dx 0.01 m) in a third of the wall time, but at dx 0.02 m over 10 s it keeps 0.003 of the
-wave energy, makes ``MPS-HS`` fail (a particle leaves at 1.24 s) and the presets without GC
-worse (docs/benchmarks.md, "solver_settings.py"); so the default stays, and ``--dt`` is the
-faster choice for the default preset at dx <= 0.01 m only: there 4x makes ``MPS-HS`` worse
-(rms_error_3T 0.58 -> 0.91) and 8x stops four presets on a CFL violation (2026-12-22). It is
-also ``info["seed_dt"]``, the step of ``mpsjax run --seed-settings``."""
+"""The seed study's time step at dx = 0.01 m (s), scaled with dx and capped at 1e-3 s:
+``info["seed_dt"]``, the step of ``mpsjax run --seed-settings`` and the default at dx > ``FINE_DX``."""
+
+FINE_DX = 0.01
+"""Resolution (m) at and below which the default step is ``4 SEED_DT dx / 0.01`` (capped at
+1e-3 s; 1e-3 s at dx 0.01 m) instead of the seed's. Measured with the default preset at dx 0.01 m
+(docs/benchmarks.md, "solver_settings.py", 2026-12-22/23): 4x the seed's step keeps the
+3-period error (rms_error_3T 0.146-0.154 against 0.142-0.150 at the seed's step, a spread of
+about 0.01 between runs that differ by round-off) and the wave energy at 10 s (0.133-0.138
+against 0.137) in 3.5x less wall time; the mean level moves more (0.32-0.36 l0 over 10 s against
+0.23). 8x does not (0.184, and four presets stop on a CFL violation). At dx 0.02 m, 2x the
+seed's step already halves the energy kept at 10 s (0.033 against 0.061), so coarser
+resolutions keep the seed's. The same step is the default for every preset, so presets are
+compared at one dt; without GC they are less accurate at it (``MPS-HS``: 0.91 against 0.58),
+and ``--seed-settings`` runs them, as the seed's Fig. 2 (benchmarks/standing_wave.py) does."""
 
 MIN_ROWS = 10
 """Particle rows the depth must hold. The wall's and the free surface's kernel supports
@@ -71,12 +78,13 @@ def standing_wave(length: float = 1.0, depth: float = 0.5, amplitude: float = 0.
     n_fluid = int(np.sum(kind == FLUID))
     still = n_fluid * dx**2 / length
     seed_dt = min(SEED_DT * dx / 0.01, 1e-3)
+    dt = min(4 * seed_dt, 1e-3) if dx <= FINE_DX * (1 + 1e-9) else seed_dt
     scene = Scene(
         name="standing-wave", position=position, velocity=0 * position, kind=kind, l0=dx,
         domain_lo=lo, domain_hi=hi, rho=rho, g=g,
         velocity_scale=3.0 * amplitude * wave.omega,
         options=dict(length=length, depth=depth, amplitude=amplitude, mode=mode, dx=dx, g=g, rho=rho),
-        defaults=dict(dt=seed_dt, t_end=10.0, output_every=0.02),
+        defaults=dict(dt=dt, t_end=10.0, output_every=0.02),
         info=dict(length=length, depth=depth, amplitude=amplitude, mode=mode, still_level=still,
                   period=wave.period, seed_dt=seed_dt,
                   potential_still=flat_potential_energy(n_fluid, length, dx, rho, g)),
