@@ -177,6 +177,21 @@ def solitary_budget() -> str:
     return "\n".join(lines)
 
 
+def peak_rss() -> str:
+    """One row per run of benchmarks/peak_rss.py: the peak RSS of each revision's rounds."""
+    with open(os.path.join(RESULTS, "peak_rss.json")) as f:
+        data = json.load(f)
+    lines = ["| run | old | peak RSS (GB) | new | peak RSS (GB) | same frames | date |", "|---|---|---|---|---|---|---|"]
+    for r in data["runs"]:
+        gb = {k: " / ".join(f"{v:.2f}" for v in r["peak_rss_gb"][k]) for k in ("old", "new")}
+        lines.append(f"| `{r['run']}` | {r['old'][:7]} | {gb['old']} | {r['new'][:7]} | {gb['new']} | "
+                     f"{'yes' if r['same_frames'] else 'no'} | {r['date']} |")
+    lines.append("")
+    lines.append(f"({data['machine'].get('cpu', '?')}; rounds in turn, one process each; "
+                 "`python benchmarks/peak_rss.py OLD NEW -- RUN ARGS`)")
+    return "\n".join(lines)
+
+
 TABLES = {
     "convergence-standing-wave": lambda: convergence("standing-wave"),
     "convergence-elliptic-drop": lambda: convergence("elliptic-drop"),
@@ -186,6 +201,7 @@ TABLES = {
     "ensembles": ensembles,
     "solitary": solitary,
     "solitary-budget": solitary_budget,
+    "peak-rss": peak_rss,
 }
 DOCS = [os.path.join(ROOT, "docs", name) for name in ("numerics.md", "benchmarks.md")]
 
