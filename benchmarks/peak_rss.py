@@ -16,30 +16,18 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import io
 import json
 import os
 import subprocess
 import sys
-import tarfile
 import tempfile
 
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
+from ab_step import export  # noqa: E402
 from speed_vs_error import machine_info  # noqa: E402
-
-
-def export(revision: str, root: str) -> str:
-    """The ``mpsjax`` package of ``revision`` under ``root``; its commit hash."""
-    commit = subprocess.run(["git", "rev-parse", revision], capture_output=True, text=True, check=True,
-                            cwd=HERE).stdout.strip()
-    archive = subprocess.run(["git", "archive", commit, "mpsjax"], capture_output=True, check=True,
-                             cwd=os.path.dirname(HERE)).stdout
-    with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
-        tar.extractall(root, filter="data")
-    return commit
 
 
 def peak_rss(root: str, run_args: list[str], out: str) -> tuple[float, str]:
@@ -80,7 +68,7 @@ def main() -> None:
         for label, rev in (("old", args.old), ("new", args.new)):
             roots[label] = os.path.join(tmp, label)
             os.makedirs(roots[label])
-            roots[label + "_commit"] = export(rev, roots[label])
+            roots[label + "_commit"] = export(rev, "mpsjax", roots[label])
         peaks = {"old": [], "new": []}
         summaries = {}
         for _ in range(args.rounds):

@@ -27,6 +27,7 @@ import threading
 import time as _time
 from typing import Any
 
+import h5py
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -69,8 +70,9 @@ class Run:
 
     A run that wrote a file reads its frames back from it on first use (every frame of the
     file, so a resumed run's from time 0), instead of holding them while it runs: a frame
-    of the seed's solitary wave is 2 MB, and 190 of them, plus their stacked copy, made the
-    run's memory grow by 0.8 GB. A run without a file holds its frames in ``memory_frames``.
+    of the seed's solitary wave is 2 MB, and its 190 frames grew the run's memory by 0.4 GB,
+    plus as much again stacked at the end (docs/benchmarks.md, "peak_rss.py"). A run without
+    a file holds its frames in ``memory_frames``.
     """
 
     scene: Scene
@@ -89,8 +91,6 @@ class Run:
     def frames(self) -> dict[str, np.ndarray]:
         if self.memory_frames is not None:
             return self.memory_frames
-        import h5py
-
         with h5py.File(self.path, "r") as f:
             return {name: f[f"frames/{name}"][()] for name in FRAME_FIELDS}
 
