@@ -36,17 +36,21 @@ sys.path.insert(0, HERE)
 from speed_vs_error import machine_info  # noqa: E402
 
 
-def export(revision: str, name: str, root: str) -> str:
-    """The ``mpsjax`` package of ``revision`` as the package ``name`` under ``root``; its
-    commit hash. With ``name`` "mpsjax" the package keeps its name (one revision a process)."""
+def extract(revision: str, root: str) -> str:
+    """The ``mpsjax`` package of ``revision`` under ``root``; its commit hash."""
     commit = subprocess.run(["git", "rev-parse", revision], capture_output=True, text=True, check=True,
                             cwd=HERE).stdout.strip()
     archive = subprocess.run(["git", "archive", commit, "mpsjax"], capture_output=True, check=True,
                              cwd=os.path.dirname(HERE)).stdout
     with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
         tar.extractall(root, filter="data")
-    if name == "mpsjax":
-        return commit
+    return commit
+
+
+def export(revision: str, name: str, root: str) -> str:
+    """The ``mpsjax`` package of ``revision`` as the package ``name`` under ``root`` (two
+    revisions in one process); its commit hash."""
+    commit = extract(revision, root)
     os.rename(os.path.join(root, "mpsjax"), os.path.join(root, name))
     for folder, _, files in os.walk(os.path.join(root, name)):  # absolute self-imports
         for f in files:

@@ -1,10 +1,10 @@
 """Peak memory of one ``mpsjax run``, two commits in turn: does this change use less?
 
-Each revision's package is exported (``git archive``) to its own folder and run as its own
-process (``python -m mpsjax.cli run ...`` with that folder first on ``PYTHONPATH``), the two
-revisions alternating for ``--rounds`` rounds; ``os.wait4`` gives each child's own peak
-resident set size. The run files of the two revisions are compared frame by frame, so a
-change that saves memory is also shown to leave the answer alone.
+Each revision's package is extracted (``git archive``, ``ab_step.extract``) to its own
+folder and run as its own process (``python -m mpsjax.cli run ...`` with that folder first on
+``PYTHONPATH``), the two revisions alternating for ``--rounds`` rounds; ``os.wait4`` gives
+each child's own peak resident set size. The run files of the two revisions are compared
+frame by frame, so a change that saves memory is also shown to leave the answer alone.
 
     python benchmarks/peak_rss.py 20ca7ab HEAD --rounds 2 -- solitary-wave --dx 0.005 --length 4 \\
         --t-end 1.0 --dt 1e-3 --output-every 0.005
@@ -26,7 +26,7 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from ab_step import export  # noqa: E402
+from ab_step import extract  # noqa: E402
 from speed_vs_error import machine_info  # noqa: E402
 
 
@@ -68,7 +68,7 @@ def main() -> None:
         for label, rev in (("old", args.old), ("new", args.new)):
             roots[label] = os.path.join(tmp, label)
             os.makedirs(roots[label])
-            roots[label + "_commit"] = export(rev, "mpsjax", roots[label])
+            roots[label + "_commit"] = extract(rev, roots[label])
         peaks = {"old": [], "new": []}
         summaries = {}
         for _ in range(args.rounds):

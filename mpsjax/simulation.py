@@ -281,11 +281,11 @@ def simulate(
 
     gauge_names = tuple(g.name for g in scene.gauges)
     probe_names = tuple(p.name for p in scene.pressure_probes)
-    frames = {k: [] for k in FRAME_FIELDS}
+    frames = {k: [] for k in FRAME_FIELDS} if writer is None else None  # else the file holds them
 
     def keep_frame(st: State):
-        if writer is not None:
-            return  # the file holds them (Run.frames)
+        if frames is None:
+            return
         frames["time"].append(float(st.time))
         frames["step"].append(int(st.step))
         frames["position"].append(np.asarray(st.position))
@@ -394,7 +394,7 @@ def simulate(
     stats["particles"] = scene.n
     stats["fluid_particles"] = scene.n_fluid
     stats["particle_steps_per_second"] = scene.n * n_steps / max(stats["run_time_s"], 1e-12)
-    frames_np = {k: np.asarray(v) for k, v in frames.items()} if writer is None else None
+    frames_np = {k: np.asarray(v) for k, v in frames.items()} if frames is not None else None
     return Run(scene=scene, config=config, params=params, memory_frames=frames_np, steps=merged,
                gauge_names=gauge_names, probe_names=probe_names, stats=stats, state=state, path=path,
                budget_names=budget_names)
