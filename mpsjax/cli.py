@@ -37,8 +37,8 @@ def _solver_options(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--dt", type=float, default=None, help="maximum time step, s (default: the scene's)")
     g.add_argument("--fixed-dt", action="store_true", help="do not adapt dt to the CFL condition")
     g.add_argument("--seed-settings", action="store_true",
-                   help="the seed study's time step (standing-wave, solitary-wave) instead of the scene's default, "
-                        "to reproduce the study exactly")
+                   help="the seed study's time step (standing-wave, solitary-wave) and the solver's float64 and CG "
+                        "tolerance 1e-8 instead of the scene's defaults, to reproduce the study exactly")
     g.add_argument("--budget", action="store_true",
                    help="record the energy budget per mechanism (HDF5 group budget/)")
     for f in dataclasses.fields(Config):
@@ -94,6 +94,8 @@ def build_config(args, scene):
         if args.dt is not None:
             raise ValueError("invalid dt: --dt and --seed-settings both set the time step; give one")
         values["dt"] = scene.info["seed_dt"]
+        for key in ("dtype", "cg_tol"):  # the solver's own float64 and 1e-8, not a scene's choice
+            values.pop(key, None)
     for key in ("t_end", "output_every", "dt"):
         if getattr(args, key) is not None:
             values[key] = getattr(args, key)

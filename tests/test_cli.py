@@ -167,13 +167,15 @@ def test_ensemble_rejects_an_unknown_name_in_one_line(tmp_path):
 def test_seed_settings_give_the_seed_study_step(scene, dx, seed_dt):
     import argparse
 
-    from mpsjax import cli, scenes
+    from mpsjax import Config, cli, scenes
 
     parser = argparse.ArgumentParser()
     parser.add_argument("scene")
     args, options = cli._parse(parser, [scene, "--dx", str(dx), "--seed-settings"])
     config, _ = cli.build_config(args, scenes.build(scene, **options))
     assert config.dt == seed_dt
+    # and the solver's own precision, not the solitary scene's float32 / 1e-6
+    assert (config.dtype, config.cg_tol) == (Config().dtype, Config().cg_tol) == ("float64", 1e-8)
 
 
 @pytest.mark.parametrize("args, words", [

@@ -19,6 +19,14 @@ SEED_DT = 2.5e-4
 1e-3 s, is twice it: the Courant number stays below 0.04 at dx 0.005 m (measured to 4 s, default
 preset, 2026-12-22)."""
 
+PRECISION = dict(dtype="float32", cg_tol=1e-6)
+"""The scene's default precision and CG tolerance (``Config.dtype``, ``Config.cg_tol``; the
+solver's own defaults are float64 and 1e-8, which ``mpsjax run --seed-settings`` restores).
+At the seed's dx 0.005 m (50,720 particles) the step is bound by memory traffic over the
+neighbour slots: float32 with CG to 1e-6 ran 1.55-1.66x faster than float64 to 1e-8 (and
+1.37-1.5x faster than float64 to 1e-6), 5 rounds of 10-step scans interleaved in one process
+(2026-12-24); the crest it gives is docs/benchmarks.md's ``solitary_wave.py`` rows."""
+
 MIN_ROWS = 5
 """Particle rows the still depth must hold. A solitary wave is a shallow-water wave (its
 horizontal velocity is nearly uniform over the depth, Boussinesq), so fewer rows than
@@ -73,7 +81,7 @@ def solitary_wave(height_ratio: float = 0.3, depth: float = 0.1, length: float =
         velocity_scale=1.5 * paddle.max_velocity,
         options=dict(height_ratio=height_ratio, depth=depth, length=length, dx=dx, gauge_spacing=gauge_spacing,
                      g=g, rho=rho),
-        defaults=dict(dt=min(1e-3, 0.1 * dx), t_end=round(t_end, 3), output_every=0.05),
+        defaults=dict(dt=min(1e-3, 0.1 * dx), t_end=round(t_end, 3), output_every=0.05, **PRECISION),
         info=dict(depth=depth, height=H, height_ratio=height_ratio, length=length, celerity=c,
                   seed_dt=min(SEED_DT * dx / 0.005, 1e-3),
                   kappa=paddle.kappa, stroke=paddle.stroke, paddle_duration=paddle.duration,
