@@ -9,6 +9,11 @@ hits both. It reports the fastest and the median call per step and the ratio of 
 
     python benchmarks/ab_step.py 9545cfc HEAD --scene standing-wave --dx 0.01 --dt 1e-3
     python benchmarks/ab_step.py 9545cfc HEAD --schemes EC --out benchmarks/results/ab_step_ec.json
+    python benchmarks/ab_step.py HEAD HEAD --scene solitary-wave --dx 0.005 --scene-options length=10.5 \
+        --a-config dtype=float64,cg_tol=1e-8 --b-config dtype=float32,cg_tol=1e-6
+
+``--a-config`` / ``--b-config`` set ``Config`` fields of one side (two settings of one
+revision); ``--scene-options`` the scene's.
 
 Writes ``--out`` (default ``benchmarks/results/ab_step.json``; rows are appended per run).
 """
@@ -63,12 +68,27 @@ def export(revision: str, name: str, root: str) -> str:
     return commit
 
 
-def timed_scan(package: str, args):
+def settings(text: str, defaults=None) -> dict:
+    """``"key=value,..."`` as a dict, each value of the type of ``defaults``'s field (floats
+    without ``defaults``)."""
+    out = {}
+    for item in filter(None, text.split(",")):
+        key, value = item.split("=")
+        kind = float if defaults is None else type(getattr(defaults, key))
+        if kind is bool:
+            out[key] = value.lower() in ("1", "true", "yes")
+        else:
+            out[key] = kind(float(value)) if kind is int else kind(value)
+    return out
+
+
+def timed_scan(package: str, args, config_options: str = ""):
     pk = importlib.import_module(package)
     step_module = importlib.import_module(f"{package}.step")
-    scene = pk.scenes.build(args.scene, dx=args.dx)
+    scene = pk.scenes.build(args.scene, dx=args.dx, **settings(args.scene_options))
     dt = args.dt or scene.defaults["dt"]
     options = {"schemes": pk.Schemes.parse(args.schemes)} if args.schemes else {}
+    options.update(settings(config_options, pk.Config()))
     model = step_module.Model.build(scene, pk.Config(dt=dt, adaptive_dt=False, **options))
     state = model.initial_state(scene)
     params = pk.Params()
@@ -115,6 +135,9 @@ def main() -> None:
     ap.add_argument("--schemes", default="MPS-HS-HL-ECS-GC-DS", help="preset (default: the CLI's, MPS-HS-HL-ECS-GC-DS)")
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--rounds", type=int, default=20)
+    ap.add_argument("--scene-options", default="", help="scene options, e.g. 'length=10.5'")
+    ap.add_argument("--a-config", default="", help="Config fields of side a, e.g. 'dtype=float64,cg_tol=1e-8'")
+    ap.add_argument("--b-config", default="", help="Config fields of side b")
     ap.add_argument("--out", default=os.path.join(HERE, "results", "ab_step.json"))
     args = ap.parse_args()
     root = tempfile.mkdtemp(prefix="mpsjax_ab_")
@@ -122,9 +145,10 @@ def main() -> None:
     runs = {}
     for label, revision in (("a", args.a), ("b", args.b)):
         commit = export(revision, f"mpsjax_{label}", root)
-        particles, run, carry, compile_s, config = timed_scan(f"mpsjax_{label}", args)
+        options = getattr(args, f"{label}_config")
+        particles, run, carry, compile_s, config = timed_scan(f"mpsjax_{label}", args, options)
         runs[label] = {"revision": revision, "commit": commit, "run": run, "carry": carry, "times": [],
-                       "compile_s": compile_s}
+                       "compile_s": compile_s, **({"config": options} if options else {})}
     for _ in range(args.rounds):
         for r in runs.values():
             t0 = time.perf_counter()
@@ -135,10 +159,12 @@ def main() -> None:
                 sys.exit(f"{r['revision']}: the neighbour list overflowed; rerun with a larger capacity_multiplier")
     machine, device = machine_info()
     row = {"date": time.strftime("%Y-%m-%d %H:%M"), "machine": machine, "device": device, "scene": args.scene,
-           "dx": args.dx, "dt": args.dt, "schemes": config.schemes.label, "particles": particles,
+           "dx": args.dx, **({"scene_options": args.scene_options} if args.scene_options else {}),
+           "dt": args.dt, "schemes": config.schemes.label, "particles": particles,
            "steps_per_call": args.steps, "rounds": args.rounds}
     for label, r in runs.items():
-        row[label] = {"revision": r["revision"], "commit": r["commit"], **timing(r)}
+        row[label] = {"revision": r["revision"], "commit": r["commit"],
+                      **({"config": r["config"]} if "config" in r else {}), **timing(r)}
     row["speedup_fastest"] = row["a"]["fastest_ms"] / row["b"]["fastest_ms"]
     row["speedup_median"] = row["a"]["median_ms"] / row["b"]["median_ms"]
     append_row(args.out, row)
