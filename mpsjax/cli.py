@@ -79,7 +79,11 @@ def _parse(parser: argparse.ArgumentParser, argv: list[str]) -> tuple[argparse.N
     return args, {k[len("scene_"):]: v for k, v in vars(args).items() if k.startswith("scene_")}
 
 
-def build_config(args, scene):
+def build_config(args, scene, solver_precision: bool = False):
+    """The run's ``Config`` and ``Params``: the scene's defaults, then the flags given.
+    ``solver_precision`` (and ``--seed-settings``) keep the solver's own float64 and CG
+    tolerance 1e-8 instead of a scene's (the solitary wave's float32 / 1e-6): a gradient
+    solves the adjoint system at the forward tolerance (docs/numerics.md section 4)."""
     from .config import Config, Params, Schemes
 
     given = dict(gradient=args.gradient, ds_form=args.ds_form,  # only the switches given override the preset
@@ -94,7 +98,8 @@ def build_config(args, scene):
         if args.dt is not None:
             raise ValueError("invalid dt: --dt and --seed-settings both set the time step; give one")
         values["dt"] = scene.info["seed_dt"]
-        for key in ("dtype", "cg_tol"):  # the solver's own float64 and 1e-8, not a scene's choice
+    if args.seed_settings or solver_precision:
+        for key in ("dtype", "cg_tol"):
             values.pop(key, None)
     for key in ("t_end", "output_every", "dt"):
         if getattr(args, key) is not None:
@@ -207,7 +212,7 @@ def cmd_calibrate(argv: list[str]) -> int:
     try:
         scene = scenes.build(args.scene, **options)
         args.fixed_dt = True
-        config, params = build_config(args, scene)
+        config, params = build_config(args, scene, solver_precision=True)
         result = calibrate(scene, config, tuple(args.param), loss=args.loss, params=params, horizon=args.horizon,
                            iters=args.iters, learning_rate=args.lr, validate_horizon=args.validate_horizon,
                            checkpoint=args.checkpoint or None, members=args.members,

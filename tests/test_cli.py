@@ -178,6 +178,24 @@ def test_seed_settings_give_the_seed_study_step(scene, dx, seed_dt):
     assert (config.dtype, config.cg_tol) == (Config().dtype, Config().cg_tol) == ("float64", 1e-8)
 
 
+@pytest.mark.parametrize("flags, solver_precision, expected", [
+    ([], False, ("float32", 1e-6)),  # the solitary scene's PRECISION
+    ([], True, ("float64", 1e-8)),  # calibrate: the gradient's adjoint solve keeps the solver's
+    (["--dtype", "float32", "--cg-tol", "1e-5"], True, ("float32", 1e-5)),  # flags given still win
+])
+def test_solitary_precision_is_the_scenes_for_a_run_and_the_solvers_for_a_gradient(flags, solver_precision,
+                                                                                    expected):
+    import argparse
+
+    from mpsjax import cli, scenes
+
+    parser = argparse.ArgumentParser()
+    parser.add_argument("scene")
+    args, options = cli._parse(parser, ["solitary-wave", "--dx", "0.02", *flags])
+    config, _ = cli.build_config(args, scenes.build("solitary-wave", **options), solver_precision=solver_precision)
+    assert (config.dtype, config.cg_tol) == expected
+
+
 @pytest.mark.parametrize("args, words", [
     (["--seed-settings"], ["seed_settings", "hydrostatic"]),  # not a scene of the seed study
     (["--seed-settings", "--dt", "1e-3"], ["dt", "--seed-settings"]),
