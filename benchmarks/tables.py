@@ -149,7 +149,8 @@ def solitary() -> str:
                                           _number(r.get("celerity"), "{:.3f}"), _number(wall, "{:,.0f}"), r.get("date", "-")]) + " |")
     lines.append("")
     lines.append(f"(theory: celerity 1.129 m/s at H/h = 0.3; {data['machine'].get('cpu', '?')}; rows before 2026-12-20 and undated rows ran "
-                 "round 1's code, with the velocity form of DS; `python benchmarks/solitary_wave.py`)")
+                 "round 1's code, with the velocity form of DS; rows before 2026-12-24 ran in float64 with CG to 1e-8, the "
+                 "scene's defaults then (float32 and 1e-6 since); `python benchmarks/solitary_wave.py`)")
     return "\n".join(lines)
 
 

@@ -21,11 +21,12 @@ preset, 2026-12-22)."""
 
 PRECISION = dict(dtype="float32", cg_tol=1e-6)
 """The scene's default precision and CG tolerance (``Config.dtype``, ``Config.cg_tol``; the
-solver's own defaults are float64 and 1e-8, which ``mpsjax run --seed-settings`` restores).
-At the seed's dx 0.005 m (50,720 particles) the step is bound by memory traffic over the
-neighbour slots: float32 with CG to 1e-6 ran 1.55-1.66x faster than float64 to 1e-8 (and
-1.37-1.5x faster than float64 to 1e-6), 5 rounds of 10-step scans interleaved in one process
-(2026-12-24); the crest it gives is docs/benchmarks.md's ``solitary_wave.py`` rows."""
+solver's own defaults are float64 and 1e-8, which ``mpsjax run --seed-settings`` restores and
+``mpsjax calibrate`` keeps). At the seed's dx 0.005 m (50,720 particles) the step is bound by
+memory traffic over the neighbour slots: float32 with CG to 1e-6 ran 1.64x faster than float64
+to 1e-8 (``benchmarks/ab_step.py``, one process, 2026-12-24), and the seed's run to 9 m took
+2,289 s with a crest inside or at the edge of two float64 runs' spread (docs/benchmarks.md,
+``solitary_wave.py``)."""
 
 MIN_ROWS = 5
 """Particle rows the still depth must hold. A solitary wave is a shallow-water wave (its
