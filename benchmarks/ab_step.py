@@ -74,6 +74,8 @@ def settings(text: str, defaults=None) -> dict:
     out = {}
     for item in filter(None, text.split(",")):
         key, value = item.split("=")
+        if defaults is not None and not hasattr(defaults, key):
+            sys.exit(f"invalid setting {key!r}: not a field of {type(defaults).__name__}")
         kind = float if defaults is None else type(getattr(defaults, key))
         if kind is bool:
             out[key] = value.lower() in ("1", "true", "yes")
@@ -147,8 +149,8 @@ def main() -> None:
         commit = export(revision, f"mpsjax_{label}", root)
         options = getattr(args, f"{label}_config")
         particles, run, carry, compile_s, config = timed_scan(f"mpsjax_{label}", args, options)
-        runs[label] = {"revision": revision, "commit": commit, "run": run, "carry": carry, "times": [],
-                       "compile_s": compile_s, **({"config": options} if options else {})}
+        runs[label] = {"revision": revision, "commit": commit, "config": options, "run": run, "carry": carry,
+                       "times": [], "compile_s": compile_s}
     for _ in range(args.rounds):
         for r in runs.values():
             t0 = time.perf_counter()
@@ -159,12 +161,10 @@ def main() -> None:
                 sys.exit(f"{r['revision']}: the neighbour list overflowed; rerun with a larger capacity_multiplier")
     machine, device = machine_info()
     row = {"date": time.strftime("%Y-%m-%d %H:%M"), "machine": machine, "device": device, "scene": args.scene,
-           "dx": args.dx, **({"scene_options": args.scene_options} if args.scene_options else {}),
-           "dt": args.dt, "schemes": config.schemes.label, "particles": particles,
+           "dx": args.dx, "scene_options": args.scene_options, "dt": args.dt, "schemes": config.schemes.label, "particles": particles,
            "steps_per_call": args.steps, "rounds": args.rounds}
     for label, r in runs.items():
-        row[label] = {"revision": r["revision"], "commit": r["commit"],
-                      **({"config": r["config"]} if "config" in r else {}), **timing(r)}
+        row[label] = {"revision": r["revision"], "commit": r["commit"], "config": r["config"], **timing(r)}
     row["speedup_fastest"] = row["a"]["fastest_ms"] / row["b"]["fastest_ms"]
     row["speedup_median"] = row["a"]["median_ms"] / row["b"]["median_ms"]
     append_row(args.out, row)
