@@ -47,6 +47,9 @@ def main() -> None:
                     "rows are keyed by preset and variant")
     ap.add_argument("--reuse", action="store_true",
                     help="do not run where the HDF5 run exists: only recompute its row (the report changed)")
+    ap.add_argument("--resume", action="store_true",
+                    help="continue the run in its HDF5 file from its last frame (an interrupted run) to --t-end; "
+                    "the row keeps the earlier part's summary beside the new one")
     ap.add_argument("--out", default=os.path.join(HERE, "results", "solitary_wave.json"))
     args = ap.parse_args()
     runs_dir = os.path.join(HERE, "results", "runs")
@@ -64,11 +67,16 @@ def main() -> None:
         path = os.path.join(runs_dir, f"solitary_{preset}{tag}_dx{args.dx}_L{args.length}.h5")
         cmd = [sys.executable, "-m", "mpsjax.cli", "run", "solitary-wave", "--schemes", preset, "--dx", str(args.dx),
                "--length", str(args.length), "--height-ratio", str(args.height_ratio), "--out", path, "--no-progress"]
-        if args.t_end is not None:
-            cmd += ["--t-end", str(args.t_end)]
-        cmd += args.variant.split()
         key = (preset, args.variant, args.dx, args.length)
         previous = [r for r in rows if _key(r) == key]
+        if args.resume:  # the scene, schemes and config come from the file
+            if not (os.path.exists(path) and previous):
+                sys.exit(f"solitary_wave.py: --resume: no earlier run {path} with a row in {args.out}")
+            cmd = cmd[:5] + ["--resume", path, "--out", path, "--no-progress"]
+        if args.t_end is not None:
+            cmd += ["--t-end", str(args.t_end)]
+        if not args.resume:
+            cmd += args.variant.split()
         row = {"preset": preset, "variant": args.variant, "dx": args.dx, "length": args.length,
                "height_ratio": args.height_ratio}
         if args.reuse and os.path.exists(path) and previous:
@@ -79,6 +87,9 @@ def main() -> None:
             last = (proc.stderr.strip().splitlines() or [""])[-1]  # a failed run's one-line reason
             row.update(returncode=proc.returncode, summary=line[0] if line else last,
                        cpu=machine["cpu"], date=time.strftime("%Y-%m-%d"))
+            if args.resume:
+                row["earlier_parts"] = previous[0].get("earlier_parts", []) + [
+                    {k: previous[0].get(k) for k in ("returncode", "summary", "cpu", "date")}]
         if os.path.exists(path):
             m = report.report(path)
             row.update({k: m.get(k) for k in KEYS})

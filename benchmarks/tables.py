@@ -142,7 +142,8 @@ def solitary() -> str:
     for r in rows:
         a = dict(zip(r.get("gauges") or [], r.get("a_over_h") or []))
         decay_3m = a[3.0] / (a[1.0] * keulegan_ratio(a[1.0], 2.0, 0.1)) if 1.0 in a and 3.0 in a else None
-        wall = sum(float(w) for w in re.findall(r"wall ([0-9.]+) s", r.get("summary", ""))) or None
+        summaries = [r.get("summary", "")] + [part.get("summary", "") for part in r.get("earlier_parts", [])]
+        wall = sum(float(w) for text in summaries for w in re.findall(r"wall ([0-9.]+) s", text)) or None
         label = f"{r['preset']} {r.get('variant', '')}".strip()
         lines.append("| " + " | ".join([label, f"{r['dx']:g}", f"{r['length']:g}"] + [_number(a.get(x), "{:.3f}") for x in (1.0, 2.0, 3.0, 9.0)]
                                        + [_number(decay_3m, "{:.2f}"), _number(r.get("decay_vs_keulegan"), "{:.2f}"),
