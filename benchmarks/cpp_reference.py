@@ -78,18 +78,16 @@ def run_reference(exe: str, particles: str, l0: float, dt: float, steps: int, th
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def run_mpsjax(scene, dt: float, steps: int, schemes: str, preconditioner: str, multigrid_dtype: str = "same"):
+def run_mpsjax(scene, dt: float, steps: int, schemes: str, preconditioner: str):
     from mpsjax import Config, Schemes, simulate
 
     config = Config(dt=dt, adaptive_dt=False, t_end=dt * steps, output_every=dt * steps,
-                    schemes=Schemes.parse(schemes), cg_preconditioner=preconditioner,
-                    multigrid_dtype=multigrid_dtype)
+                    schemes=Schemes.parse(schemes), cg_preconditioner=preconditioner)
     run = simulate(scene, config, progress=False)
     s = run.steps
     n_steps = len(s["dt"])
     return run, {
         "code": "mpsjax", "schemes": schemes, "preconditioner": config.for_particles(scene.n).cg_preconditioner,
-        "multigrid_dtype": multigrid_dtype,
         "particles": scene.n, "steps": n_steps, "run_time_s": run.stats["run_time_s"],
         "compile_time_s": run.stats["compile_time_s"],
         "particle_steps_per_second": scene.n * n_steps / run.stats["run_time_s"],
@@ -153,9 +151,7 @@ def main() -> None:
             # every variant once per round, in turn, so a slow spell of the VM (its speed drifts
             # 1.2-1.5x within minutes) hits all of them; each is then its fastest round
             variants = [("c++", n_threads) for n_threads in sorted({1, threads})]
-            variants += [("mpsjax", v) for v in (("MPS", "jacobi"), ("MPS", "auto"), ("MPS", "auto", "float32"),
-                                                 ("MPS-HS-HL-ECS-GC-DS", "auto"),
-                                                 ("MPS-HS-HL-ECS-GC-DS", "auto", "float32"))]
+            variants += [("mpsjax", v) for v in (("MPS", "jacobi"), ("MPS", "auto"), ("MPS-HS-HL-ECS-GC-DS", "auto"))]
             by_variant = {v: [] for v in variants}
             for _ in range(args.rounds):
                 for code, what in variants:
@@ -177,8 +173,7 @@ def main() -> None:
                 timed.append(best)
             for r in timed:
                 r.update(common)
-                print(f"dx {dx}: {r['code']:6s} {r['schemes']:20s} {r['preconditioner']:9s} "
-                      f"{r.get('multigrid_dtype', ''):7s} {r['threads']} thr "
+                print(f"dx {dx}: {r['code']:6s} {r['schemes']:20s} {r['preconditioner']:9s} {r['threads']} thr "
                       f"{r['particles']} particles {r['particle_steps_per_second']:.3g} particle-steps/s "
                       f"{r['ms_per_step']:.2f} ms/step (fastest of {r['rounds']}, median {r['ms_per_step_median']:.2f}) "
                       f"CG {r['cg_iterations_mean']:.1f} steal {r['cpu_steal'] or 0:.0%}", flush=True)
