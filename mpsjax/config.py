@@ -330,11 +330,6 @@ class Config:
             the 6,930-particle dam break 15-20 % faster (EPYC, 2026-12-17), with no
             overflow through the impact. An overflow reallocates (at least 1.15x the slots).
         dtype: ``"float64"`` or ``"float32"`` for the particle arrays.
-        multigrid_dtype: precision of the multigrid V-cycle (the preconditioner):
-            ``"same"`` (default, the solver's ``dtype``) or ``"float32"`` with a float64
-            solver: CG keeps its float64 residual and tolerance, the V-cycle's products
-            and coarse levels run in float32 (a preconditioner need only be close to a
-            fixed SPD map; CG then uses the flexible Polak-Ribiere ``beta``).
         t_end: end time (s).
         output_every: interval of frames and of the HDF5 flushes (s).
         shifting_max: largest shift of one step (ratio of l0); larger shifts are scaled
@@ -364,7 +359,6 @@ class Config:
     skin: float = 0.5
     capacity_multiplier: float = 1.25
     dtype: str = "float64"
-    multigrid_dtype: str = "same"
     t_end: float = 1.0
     output_every: float = 0.05
     shifting_max: float = 0.1
@@ -398,8 +392,6 @@ class Config:
         _check(self.capacity_multiplier >= 1.0, "capacity_multiplier",
                f"must be >= 1, got {self.capacity_multiplier}")
         _check(self.dtype in ("float32", "float64"), "dtype", f"must be float32 or float64, got {self.dtype}")
-        _check(self.multigrid_dtype in ("same", "float32"), "multigrid_dtype",
-               f"must be 'same' (the solver's dtype) or 'float32', got {self.multigrid_dtype!r}")
         _check(self.t_end > 0, "t_end", f"must be > 0, got {self.t_end}")
         _check(0 < self.shifting_max <= 0.5, "shifting_max", f"must be in (0, 0.5] l0, got {self.shifting_max}")
         _check(self.output_every > 0, "output_every", f"must be > 0, got {self.output_every}")

@@ -298,7 +298,7 @@ class Multigrid(eqx.Module):
 
     @classmethod
     def build(cls, hierarchy: Hierarchy, operator, position: Float[Array, "n 2"], smoother=None,
-              coarse: CoarseLevels | None = None, dtype=None) -> "Multigrid":
+              coarse: CoarseLevels | None = None) -> "Multigrid":
         """The V-cycle for ``operator`` (a :class:`mpsjax.pressure.PoissonOperator`, whose
         pair coefficients give the Galerkin coarse levels) at ``position``; with ``coarse``,
         those levels instead (built at an earlier step), restricted to today's unknowns.
@@ -311,13 +311,8 @@ class Multigrid(eqx.Module):
         66.7 -> 25.3 on the standing wave (dx 0.01 m, first 50 steps). The smoother stays
         a contraction: ``lambda_max(D^-1 A)`` 1.89 by power iteration there and on the dam
         break (``omega lambda_max`` 1.26 < 2), so the cycle stays SPD.
-
-        ``dtype``: the precision the cycle runs in (default the operator's); ``coarse``
-        must then be of it (:func:`cast`). The cycle takes and returns the residual's.
         """
         smoother = jax.lax.stop_gradient(operator if smoother is None else smoother)
-        if dtype is not None:
-            operator, smoother, position = cast(operator, dtype), cast(smoother, dtype), position.astype(dtype)
         if coarse is None:
             coarse = CoarseLevels.build(hierarchy, operator, position)
         prolongation = coarse.prolongation * jax.lax.stop_gradient(operator.unknown)
@@ -325,8 +320,6 @@ class Multigrid(eqx.Module):
                    prolongation=prolongation, coarse=coarse)
 
     def __call__(self, r: Float[Array, " n"]) -> Float[Array, " n"]:
-        if r.dtype != self.inverse_diagonal.dtype:
-            return self(r.astype(self.inverse_diagonal.dtype)).astype(r.dtype)
         h, row = self.hierarchy, self.coarse.row
         rows = h.active if h.active is not None else h.levels[0].cells
 
@@ -363,11 +356,6 @@ class Multigrid(eqx.Module):
 
         return _vcycle(matvec, c.inverse_diagonals[index], restrict, prolong, r, self.hierarchy.sweeps,
                        lambda rc: self._coarse(index + 1, rc))
-
-
-def cast(module, dtype):
-    """``module`` (an operator or :class:`CoarseLevels`) with its floating-point arrays in ``dtype``."""
-    return jax.tree_util.tree_map(lambda x: x.astype(dtype) if eqx.is_inexact_array(x) else x, module)
 
 
 def _vcycle(matvec, inverse_diagonal, restrict, prolong, r, sweeps, coarse_solve):

@@ -80,15 +80,9 @@ class SolveInfo(eqx.Module):
     residual: Float[Array, ""]  # relative: ||b - A x|| / ||b||
 
 
-def preconditioned_cg(matvec, b, x0, precondition, tol: float, maxiter: int, flexible: bool = False):
+def preconditioned_cg(matvec, b, x0, precondition, tol: float, maxiter: int):
     """Preconditioned conjugate gradients (``z = precondition(r)``, a fixed SPD map),
     stopping at ``||r|| <= tol ||b||``.
-
-    ``flexible``: the Polak-Ribiere ``beta = z_{k+1} . (r_{k+1} - r_k) / (z_k . r_k)``
-    (Notay 2000, "Flexible conjugate gradients") instead of Fletcher-Reeves'
-    ``z_{k+1} . r_{k+1} / (z_k . r_k)``: the two agree for a fixed linear preconditioner,
-    and the first keeps CG's convergence where the preconditioner is applied in lower
-    precision (``Config.multigrid_dtype``), at the cost of one dot product.
 
     Written with ``lax.while_loop`` so that the iteration count and the residual are
     returned (``jax.scipy.sparse.linalg.cg`` returns neither).
@@ -110,12 +104,11 @@ def preconditioned_cg(matvec, b, x0, precondition, tol: float, maxiter: int, fle
         Ad = matvec(d)
         step = rz / jnp.vdot(d, Ad)
         x = x + step * d
-        r_new = r - step * Ad
-        z = precondition(r_new)
-        rz_new = jnp.vdot(r_new, z)
-        beta = (rz_new - jnp.vdot(r, z)) / rz if flexible else rz_new / rz
-        d = z + beta * d
-        return x, r_new, d, rz_new, k + 1
+        r = r - step * Ad
+        z = precondition(r)
+        rz_new = jnp.vdot(r, z)
+        d = z + (rz_new / rz) * d
+        return x, r, d, rz_new, k + 1
 
     x, r, _, _, k = jax.lax.while_loop(cond, body, init)
     residual = jnp.sqrt(jnp.vdot(r, r)) / jnp.maximum(b_norm, tiny)
@@ -162,16 +155,14 @@ def solve(
 
 def _pcg(operator, rhs, guess, settings, multigrid):
     tol, maxiter, preconditioner = settings
-    flexible = False
     if preconditioner == "multigrid":
         precondition = multigrid
-        flexible = multigrid.inverse_diagonal.dtype != rhs.dtype
     elif preconditioner == "jacobi":
         inverse_diagonal = 1.0 / operator.diagonal
         precondition = lambda r: inverse_diagonal * r  # noqa: E731
     else:
         precondition = lambda r: r  # noqa: E731
-    return preconditioned_cg(operator, rhs, guess, precondition, tol, maxiter, flexible)
+    return preconditioned_cg(operator, rhs, guess, precondition, tol, maxiter)
 
 
 @functools.partial(jax.custom_vjp, nondiff_argnums=(0,))

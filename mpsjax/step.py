@@ -132,11 +132,6 @@ class Model:
         return jnp.float64 if self.config.dtype == "float64" else jnp.float32
 
     @property
-    def multigrid_dtype(self):
-        """The precision of the multigrid V-cycle (``Config.multigrid_dtype``)."""
-        return jnp.float32 if self.config.multigrid_dtype == "float32" else self.dtype
-
-    @property
     def mass(self) -> float:
         return self.rho * self.l0**2
 
@@ -163,7 +158,7 @@ class Model:
             kind=jnp.asarray(scene.kind, jnp.int32),
             time=jnp.asarray(0.0, jnp.float64 if jax.config.jax_enable_x64 else jnp.float32),
             step=jnp.asarray(0, jnp.int32),
-            coarse_levels=multigrid.CoarseLevels.unbuilt(self.coarse_grids, scene.n, self.multigrid_dtype)
+            coarse_levels=multigrid.CoarseLevels.unbuilt(self.coarse_grids, scene.n, dt)
             if keep_coarse_levels and self.coarse_grids is not None else None,
         )
 
@@ -483,12 +478,11 @@ class Model:
                 age = state.step - coarse_levels.built_step
                 coarse_levels = jax.lax.cond(
                     (age < 0) | (age >= multigrid.MAX_AGE),
-                    lambda: multigrid.CoarseLevels.build(
-                        self.coarse_grids, multigrid.cast(laplacian_operator, self.multigrid_dtype),
-                        position_star.astype(self.multigrid_dtype), state.step),
+                    lambda: multigrid.CoarseLevels.build(self.coarse_grids, laplacian_operator, position_star,
+                                                         state.step),
                     lambda: coarse_levels)
             mg = multigrid.Multigrid.build(self.coarse_grids, laplacian_operator, position_star, smoother=operator,
-                                           coarse=coarse_levels, dtype=self.multigrid_dtype)  # None: built for this step alone
+                                           coarse=coarse_levels)  # None: built for this step alone
         p, solve_info = pressure.solve(operator, rhs, guess, c.cg_tol, c.cg_maxiter, c.cg_preconditioner, mg)
         p = jnp.where(unknown, offset + p, 0.0)
 

@@ -165,24 +165,6 @@ def test_multigrid_cg_matches_the_dense_solve_in_fewer_iterations(problem):
     assert int(info.iterations) * 2 < int(jacobi.iterations)
 
 
-def test_float32_vcycle_keeps_the_float64_solve_and_its_iterations(problem):
-    """``Config.multigrid_dtype="float32"``: the cycle in float32, CG (flexible beta) in
-    float64. The preconditioner's rounding (~1e-7 relative) changes only the search
-    directions, so CG reaches the float64 tolerance 1e-10 (which float32 CG cannot: its
-    floor is ~1e-7) with at most one iteration more (measured: the same count)."""
-    pos, op, unknown, mg = problem
-    n = pos.shape[0]
-    b = jnp.where(unknown, jnp.asarray(np.random.default_rng(1).normal(size=n)), 0.0)
-    low = multigrid.Multigrid.build(mg.hierarchy, op, pos, dtype=jnp.float32)
-    assert low.inverse_diagonal.dtype == jnp.float32 and low(b).dtype == b.dtype
-    exact = np.linalg.solve(dense(op, n), np.asarray(b))
-    x, info = pressure.solve(op, b, jnp.zeros(n), 1e-10, 500, "multigrid", low)
-    _, same = pressure.solve(op, b, jnp.zeros(n), 1e-10, 500, "multigrid", mg)
-    assert float(info.residual) <= 1e-10
-    np.testing.assert_allclose(np.asarray(x), exact, rtol=1e-8, atol=1e-12)
-    assert int(info.iterations) <= int(same.iterations) + 1
-
-
 def test_multigrid_needs_its_preconditioner_object(problem):
     pos, op, unknown, _ = problem
     with pytest.raises(ValueError, match="Multigrid"):
