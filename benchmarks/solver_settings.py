@@ -13,6 +13,15 @@ iterations, particle-steps/s, wall time per simulated second), plus
     python benchmarks/solver_settings.py --dx 0.02                    # the sweep below
     python benchmarks/solver_settings.py --dx 0.01 --rows "MPS-HS-HL-ECS-GC-DS:2e-3:1e-8:float64"
 
+With ``--cpp-reference`` the C++ code of ``cpp_reference.py`` (its dam break at dx 0.0035 m,
+200 steps, all cores, fastest of 3) runs just before and just after each row, and the row
+gets ``cpp_particle_steps_per_second`` (the faster of the two) and
+``seed_equivalent_over_cpp``: the VM's speed swings up to 2x within an hour, so only a C++
+run minutes from the measured one compares (issue 25's second target).
+
+    python benchmarks/solver_settings.py --dx 0.01 --rows "MPS-HS-HL-ECS-GC-DS:1e-3:1e-8:float64" \
+        --cpp-reference --out benchmarks/results/solver_settings_interleaved.json
+
 Rows are ``PRESET:DT:CG_TOL:DTYPE``; the default sweep is every dt of ``--dts`` at
 1e-8/float64 for each preset, and for the default preset also 1e-6, 1e-4 and float32 at
 1e-6 at ``--settings-dt``. Results: ``benchmarks/results/solver_settings.json`` (rows of
@@ -68,6 +77,29 @@ def measure(preset: str, dx: float, dt: float, tol: float, dtype: str, t_end: fl
     return row
 
 
+class CppReference:
+    """The C++ code of ``cpp_reference.py`` on its dam break (dx 0.0035 m), built once."""
+
+    def __init__(self, folder: str, dx: float = 0.0035, steps: int = 200, rounds: int = 3):
+        from cpp_reference import compile_reference, write_particles
+
+        from mpsjax import scenes
+
+        scene = scenes.build("dam-break", dx=dx)
+        self.exe = compile_reference(folder)
+        self.particles = os.path.join(folder, f"dam_{dx}.txt")
+        write_particles(scene, self.particles)
+        self.l0, self.dt, self.steps, self.rounds = scene.l0, scene.defaults["dt"], steps, rounds
+
+    def speed(self) -> float:
+        """Particle-steps per second, the fastest of ``rounds`` runs on all cores."""
+        from cpp_reference import run_reference
+
+        runs = [run_reference(self.exe, self.particles, self.l0, self.dt, self.steps, os.cpu_count() or 1)
+                for _ in range(self.rounds)]
+        return max(r["particle_steps_per_second"] for r in runs)
+
+
 def plot(rows: list[dict], out: str) -> None:
     import matplotlib
 
@@ -118,6 +150,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=OUT)
     ap.add_argument("--runs-dir", default=os.path.join(HERE, "results", "runs"))
     ap.add_argument("--plot-only", action="store_true")
+    ap.add_argument("--cpp-reference", action="store_true",
+                    help="time the C++ reference just before and after each row (see the module docstring)")
     args = ap.parse_args(argv)
     previous = []
     if os.path.exists(args.out):
@@ -143,15 +177,24 @@ def main(argv: list[str] | None = None) -> int:
             dts = [float(v) for v in args.dts.split(",")] if args.dts else [base * k for k in (1, 2, 4, 8)]
             todo = default_rows(args.presets.split(","), dts, args.settings_dt or 4 * base)
         os.makedirs(args.runs_dir, exist_ok=True)
+        cpp = CppReference(args.runs_dir) if args.cpp_reference else None
         for preset, dt, tol, dtype in todo:
+            before = cpp.speed() if cpp else None
             row = measure(preset, args.dx, dt, tol, dtype, args.t_end, args.runs_dir)
             row["cpu"] = machine["cpu"]
+            if cpp:
+                after = cpp.speed()
+                row.update(cpp_particle_steps_per_second=max(before, after),
+                           cpp_particle_steps_per_second_before_after=[before, after])
+                if row.get("seed_equivalent_speed"):
+                    row["seed_equivalent_over_cpp"] = row["seed_equivalent_speed"] / max(before, after)
             rows.append(row)
             save()
             print(json.dumps({k: row.get(k) for k in ("preset", "dt", "cg_tol", "dtype", "rms_error_3T",
                                                         "fit_decay_rate", "energy_retention_profile",
                                                         "settling_over_l0", "cg_iterations_mean",
-                                                        "wall_time_s", "seed_equivalent_speed", "error")}),
+                                                        "wall_time_s", "seed_equivalent_speed",
+                                                        "seed_equivalent_over_cpp", "error")}),
                   flush=True)
     all_rows = save()
     plot(all_rows, os.path.splitext(args.out)[0] + ".png")
