@@ -12,6 +12,11 @@ crest_growth above 1.1).
     python benchmarks/solitary_wave.py --dx 0.01 --length 10.5 --t-end 9.5   # the seed's gauges 1-9 m (16-20 min a preset on the 2-core EPYC)
     python benchmarks/solitary_wave.py --dx 0.01 --length 4 --presets MPS-HS-HL-ECS-GC,MPS-HS-HL-ECS-GC-DS
     python benchmarks/solitary_wave.py ... --presets MPS-HS-HL-ECS-GC --variant "--gradient midpoint --mixed-source"
+    python benchmarks/solitary_wave.py --dx 0.005 --length 10.5 --t-end 9.5 --presets EC --resume   # an interrupted run goes on
+
+With ``--resume`` the run continues from its file's last frame (``mpsjax run --resume``) and the
+row keeps what the earlier parts' runs reported (``earlier_parts``; the docs table adds their
+wall times).
 """
 
 from __future__ import annotations
@@ -65,18 +70,18 @@ def main() -> None:
     for preset in args.presets.split(","):
         tag = args.variant.replace("--", "").replace(" ", "")
         path = os.path.join(runs_dir, f"solitary_{preset}{tag}_dx{args.dx}_L{args.length}.h5")
-        cmd = [sys.executable, "-m", "mpsjax.cli", "run", "solitary-wave", "--schemes", preset, "--dx", str(args.dx),
-               "--length", str(args.length), "--height-ratio", str(args.height_ratio), "--out", path, "--no-progress"]
         key = (preset, args.variant, args.dx, args.length)
         previous = [r for r in rows if _key(r) == key]
+        cmd = [sys.executable, "-m", "mpsjax.cli", "run", "solitary-wave", "--no-progress"]
         if args.resume:  # the scene, schemes and config come from the file
             if not (os.path.exists(path) and previous):
                 sys.exit(f"solitary_wave.py: --resume: no earlier run {path} with a row in {args.out}")
-            cmd = cmd[:5] + ["--resume", path, "--out", path, "--no-progress"]
+            cmd += ["--resume", path]
+        else:
+            cmd += ["--schemes", preset, "--dx", str(args.dx), "--length", str(args.length),
+                    "--height-ratio", str(args.height_ratio), "--out", path] + args.variant.split()
         if args.t_end is not None:
             cmd += ["--t-end", str(args.t_end)]
-        if not args.resume:
-            cmd += args.variant.split()
         row = {"preset": preset, "variant": args.variant, "dx": args.dx, "length": args.length,
                "height_ratio": args.height_ratio}
         if args.reuse and os.path.exists(path) and previous:

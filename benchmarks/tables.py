@@ -130,7 +130,7 @@ def ensembles() -> str:
 
 def solitary() -> str:
     """One row per run of benchmarks/solitary_wave.py: crest heights, decay against
-    Keulegan's, celerity, wall time; the newest code first."""
+    Keulegan's, celerity, wall time (a resumed run's parts added); the newest code first."""
     from mpsjax.theory import keulegan_ratio
 
     with open(os.path.join(RESULTS, "solitary_wave.json")) as f:
