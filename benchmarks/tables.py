@@ -101,6 +101,27 @@ def solver_settings(dx: float) -> str:
     return "\n".join(lines)
 
 
+def speed_vs_error() -> str:
+    """One row per (preset, dx) of benchmarks/speed_vs_error.py: the standing wave to 2.5 s."""
+    with open(os.path.join(RESULTS, "speed_vs_error.json")) as f:
+        data = json.load(f)
+    rows = sorted(data["runs"], key=lambda r: (-r["dx"], r["preset"]))
+    head = ["preset", "dx (m)", "particles", "steps", "rms_error_3T", "E_w kept", "CG mean", "preconditioner",
+            "wall per simulated s", "particle-steps/s", "date"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        error = _failure(r.get("status", "")) if r.get("returncode") else _number(r.get("rms_error_3T"))
+        lines.append("| " + " | ".join([r["preset"], f"{r['dx']:g}", str(r.get("particles", "-")), str(r.get("steps", "-")),
+                                        error, _number(r.get("energy_retention_profile")),
+                                        _number(r.get("cg_iterations_mean")), r.get("preconditioner", "-"),
+                                        _number(r.get("wall_per_simulated_second")),
+                                        _number(r.get("particle_steps_per_second")), r.get("date", "-")]) + " |")
+    lines.append("")
+    lines.append(f"({data['machine'].get('cpu', '?')}; rows before 2026-12-20 ran round 1's code; "
+                 "`python benchmarks/speed_vs_error.py --merge`)")
+    return "\n".join(lines)
+
+
 def ensembles() -> str:
     """Members per second by mode and dx (benchmarks/ensembles.py)."""
     with open(os.path.join(RESULTS, "ensembles.json")) as f:
@@ -200,6 +221,7 @@ TABLES = {
     "convergence-hydrostatic": lambda: convergence("hydrostatic"),
     "solver-settings-dx0.02": lambda: solver_settings(0.02),
     "solver-settings-dx0.01": lambda: solver_settings(0.01),
+    "speed-vs-error": speed_vs_error,
     "ensembles": ensembles,
     "solitary": solitary,
     "solitary-budget": solitary_budget,
