@@ -78,16 +78,20 @@ def measure(preset: str, dx: float, dt: float, tol: float, dtype: str, t_end: fl
 
 
 class CppReference:
-    """The C++ code of ``cpp_reference.py`` on its dam break (dx 0.0035 m), built once."""
+    """The C++ code of ``cpp_reference.py`` on its dam break (dx 0.0035 m), built once in a
+    temporary folder that lives as long as this object."""
 
-    def __init__(self, folder: str, dx: float = 0.0035, steps: int = 200, rounds: int = 3):
+    def __init__(self, dx: float = 0.0035, steps: int = 200, rounds: int = 3):
+        import tempfile
+
         from cpp_reference import compile_reference, write_particles
 
         from mpsjax import scenes
 
         scene = scenes.build("dam-break", dx=dx)
-        self.exe = compile_reference(folder)
-        self.particles = os.path.join(folder, f"dam_{dx}.txt")
+        self._folder = tempfile.TemporaryDirectory(prefix="mpsjax_cpp_")
+        self.exe = compile_reference(self._folder.name)
+        self.particles = os.path.join(self._folder.name, f"dam_{dx}.txt")
         write_particles(scene, self.particles)
         self.l0, self.dt, self.steps, self.rounds = scene.l0, scene.defaults["dt"], steps, rounds
 
@@ -177,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
             dts = [float(v) for v in args.dts.split(",")] if args.dts else [base * k for k in (1, 2, 4, 8)]
             todo = default_rows(args.presets.split(","), dts, args.settings_dt or 4 * base)
         os.makedirs(args.runs_dir, exist_ok=True)
-        cpp = CppReference(args.runs_dir) if args.cpp_reference else None
+        cpp = CppReference() if args.cpp_reference else None
         for preset, dt, tol, dtype in todo:
             before = cpp.speed() if cpp else None
             row = measure(preset, args.dx, dt, tol, dtype, args.t_end, args.runs_dir)
@@ -187,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
                 row.update(cpp_particle_steps_per_second=max(before, after),
                            cpp_particle_steps_per_second_before_after=[before, after])
                 if row.get("seed_equivalent_speed"):
-                    row["seed_equivalent_over_cpp"] = row["seed_equivalent_speed"] / max(before, after)
+                    row["seed_equivalent_over_cpp"] = row["seed_equivalent_speed"] / row["cpp_particle_steps_per_second"]
             rows.append(row)
             save()
             print(json.dumps({k: row.get(k) for k in ("preset", "dt", "cg_tol", "dtype", "rms_error_3T",

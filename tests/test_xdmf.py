@@ -108,7 +108,7 @@ def test_vtk_xdmf_reader_reads_the_frames(run_file, tmp_path):
     xdmf2 = pytest.importorskip(
         "vtkmodules.vtkIOXdmf2",
         reason="VTK is not a dependency (a 100 MB wheel for one check); the XML and dataset checks above run "
-               "everywhere; `pip install vtk` runs this one too. Last run with VTK (pip's latest): passed, 2026-12-22 (twice)")
+               "everywhere; `pip install vtk` runs this one too. Last run with VTK: passed, 2026-12-22 (twice) and 2026-12-24 (VTK 9.7.2)")
     from vtkmodules.util.numpy_support import vtk_to_numpy
     from vtkmodules.vtkCommonExecutionModel import vtkStreamingDemandDrivenPipeline as pipeline
 
