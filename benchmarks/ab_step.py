@@ -105,7 +105,7 @@ def timed_scan(package: str, args, config_options: str = ""):
     t0 = time.perf_counter()
     carry, _ = jax.block_until_ready(run(state, model.allocate(state)))
     compile_s = time.perf_counter() - t0
-    return scene.n, run, carry, compile_s, model.config
+    return scene.n, run, carry, compile_s, model.config, scene.l0
 
 
 def timing(variant: dict) -> dict:
@@ -148,7 +148,7 @@ def main() -> None:
     for label, revision in (("a", args.a), ("b", args.b)):
         commit = export(revision, f"mpsjax_{label}", root)
         options = getattr(args, f"{label}_config")
-        particles, run, carry, compile_s, config = timed_scan(f"mpsjax_{label}", args, options)
+        particles, run, carry, compile_s, config, l0 = timed_scan(f"mpsjax_{label}", args, options)
         runs[label] = {"revision": revision, "commit": commit, "config": options, "run": run, "carry": carry,
                        "times": [], "compile_s": compile_s}
     for _ in range(args.rounds):
@@ -165,6 +165,10 @@ def main() -> None:
            "steps_per_call": args.steps, "rounds": args.rounds}
     for label, r in runs.items():
         row[label] = {"revision": r["revision"], "commit": r["commit"], "config": r["config"], **timing(r)}
+    # both sides ran the same steps from the same state: how far apart they ended (0: the same to the bit)
+    row["steps_run"] = args.steps * (args.rounds + 1)
+    row["max_position_difference_l0"] = float(np.max(np.abs(np.asarray(runs["a"]["carry"][0].position, float)
+                                                            - np.asarray(runs["b"]["carry"][0].position, float)))) / l0
     row["speedup_fastest"] = row["a"]["fastest_ms"] / row["b"]["fastest_ms"]
     row["speedup_median"] = row["a"]["median_ms"] / row["b"]["median_ms"]
     append_row(args.out, row)

@@ -412,15 +412,27 @@ class Model:
             velocity_star = jnp.where(moving2, self.motion.velocity(time_next).astype(self.dtype), velocity_star)
 
         if s.collision:
+            # the collision acts only on pairs closer than collision_distance l0, which a
+            # settled flow has none of (the dam break: one step in the first 200), so it runs,
+            # and the pair geometry at r* is computed again, only when one is there: the step is
+            # the same to the bit, without the collision's pass and one geometry
             pr_col = operators.pairs(position_star, nbrs.idx)
-            dv = increments["collision"] = self._collision(pr_col, velocity_star, kind)
+            close = jnp.any(pr_col.within(c.collision_distance * l0))
+            dv = increments["collision"] = jax.lax.cond(
+                close, lambda: self._collision(pr_col, velocity_star, kind), lambda: jnp.zeros_like(velocity_star))
             velocity_star = velocity_star + dv
             position_star = position_star + dt * dv
 
         # 3. at r*
-        nbrs = self.search.update(position_star, nbrs)
+        nbrs_star = self.search.update(position_star, nbrs)
+        if s.collision:
+            moved = close | neighbours.rebuilt(nbrs, nbrs_star)
+            pr_star = jax.lax.cond(moved, lambda: operators.pairs(position_star, nbrs_star.idx), lambda: pr_col)
+        else:
+            pr_star = operators.pairs(position_star, nbrs_star.idx)
+        nbrs = nbrs_star
         # the pairs within re_pnd/re_grad (ps) and within re_lap (ps_lap), packed
-        ps, ps_lap, crowded = self._packed_pairs(operators.pairs(position_star, nbrs.idx))
+        ps, ps_lap, crowded = self._packed_pairs(pr_star)
         list_overflow = nbrs.did_buffer_overflow
         nbrs = neighbours.flag_overflow(nbrs, jnp.any(crowded))  # a rollout's one overflow flag
         n_star = operators.number_density(self._weights(ps, re_pnd))
