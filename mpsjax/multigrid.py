@@ -352,7 +352,7 @@ class Multigrid(eqx.Module):
             return jax.ops.segment_sum(v, parent, num_segments=levels[index + 1].cells)
 
         def prolong(e):
-            return (materialised(e) if active else e)[parent]
+            return materialised(e)[parent]
 
         return _vcycle(matvec, c.inverse_diagonals[index], restrict, prolong, r, self.hierarchy.sweeps,
                        lambda rc: self._coarse(index + 1, rc))
