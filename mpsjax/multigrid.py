@@ -327,9 +327,7 @@ class Multigrid(eqx.Module):
             return jax.ops.segment_sum(self.prolongation * v, row, num_segments=rows)
 
         def prolong(e):
-            if self.coarse.active_cells is not None:
-                e = materialised(e)
-            return self.prolongation * e[row]
+            return self.prolongation * materialised(e)[row]
 
         return _vcycle(self.operator, self.inverse_diagonal, restrict, prolong, r, h.sweeps,
                        lambda rc: self._coarse(0, rc))
