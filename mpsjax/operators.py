@@ -155,6 +155,34 @@ def pairs(position: Float[Array, "n 2"], idx: Int[Array, "n m"]) -> Pairs:
     return Pairs(j=j, valid=valid, dx=jnp.where(valid[..., None], dx, 0.0), r=r)
 
 
+def packed_pairs(position: Float[Array, "n 2"], idx: Int[Array, "n m"], radius,
+                 slots: int) -> tuple[Pairs, Bool[Array, ""]]:
+    """``pairs(position, idx).compacted(radius, slots)``, to the bit, without the full
+    list's geometry: the mask of the pairs closer than ``radius`` comes from one pass over
+    the list (gather, distance, bits: fused, nothing ``(n, m)`` written), and the geometry
+    is gathered afresh for the packed slots only. The full list's ``(n, m, 2)`` offsets and
+    ``(n, m)`` distances are then never written to memory and read back; the packed copy
+    within ``re_lap`` of the 6,930-particle dam break (36 of 45 slots) with the one within
+    ``re_pnd`` packed from it took 1.7-1.8 ms instead of 2.8 (2-core EPYC, 2026-12-24).
+    The packed geometry is the same arithmetic on the same positions, so it is the same
+    numbers and stays differentiable in the positions."""
+    n, m = idx.shape
+    if slots >= m:
+        return pairs(position, idx), jnp.asarray(False)
+    present = idx < n
+    j = jnp.where(present, idx, 0)
+    dx = position[j] - position[:, None, :]
+    r2 = jnp.sum(dx * dx, axis=-1)
+    valid = present & (r2 > 0)
+    inside = valid & (jnp.sqrt(jnp.where(valid, r2, 1.0)) < radius)  # Pairs.within, to the bit
+    source, crowded = first_true_columns(inside, slots)
+    filled = source < m
+    j = jnp.where(filled, jnp.take_along_axis(j, jnp.where(filled, source, 0), axis=1), 0)
+    dx = position[j] - position[:, None, :]
+    r = jnp.sqrt(jnp.where(filled, jnp.sum(dx * dx, axis=-1), 1.0))
+    return Pairs(j=j, valid=filled, dx=jnp.where(filled[..., None], dx, 0.0), r=jnp.where(filled, r, 1.0)), crowded
+
+
 def materialised(v: Array) -> Array:
     """``v``, computed once into memory before it is gathered from.
 

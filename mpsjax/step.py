@@ -212,18 +212,19 @@ class Model:
         return tuple(int(jnp.max(jnp.sum(pr.within(radius * self.l0), axis=1)))
                      for radius in (max(c.re_pnd, c.re_grad), c.re_lap))
 
-    def _packed_pairs(self, pr: operators.Pairs):
-        """``pr`` packed within ``max(re_pnd, re_grad)`` and within ``re_lap``
-        (:meth:`mpsjax.operators.Pairs.compacted`: sums over them sweep only the slots that
-        can be non-zero), and whether each ran out of slots."""
+    def _packed_pairs(self, position: Float[Array, "n 2"], idx: Int[Array, "n m"]):
+        """The pairs of ``idx`` at ``position`` packed within ``max(re_pnd, re_grad)`` and
+        within ``re_lap`` (:func:`mpsjax.operators.packed_pairs`, the shorter radius from
+        the longer one's copy: sums over them sweep only the slots that can be non-zero),
+        and whether each ran out of slots."""
         c = self.config
-        near_slots, lap_slots = self.packed_slots(pr.j.shape[1])
+        near_slots, lap_slots = self.packed_slots(idx.shape[1])
         near, lap = max(c.re_pnd, c.re_grad) * self.l0, c.re_lap * self.l0
-        if near <= lap:  # the shorter radius packed from the longer one's copy
-            pr_lap, crowded_lap = pr.compacted(lap, lap_slots)
+        if near <= lap:
+            pr_lap, crowded_lap = operators.packed_pairs(position, idx, lap, lap_slots)
             pr_near, crowded_near = pr_lap.compacted(near, near_slots)
         else:
-            pr_near, crowded_near = pr.compacted(near, near_slots)
+            pr_near, crowded_near = operators.packed_pairs(position, idx, near, near_slots)
             pr_lap, crowded_lap = pr_near.compacted(lap, lap_slots)
         return pr_near, pr_lap, jnp.stack([crowded_near, crowded_lap])
 
@@ -412,27 +413,27 @@ class Model:
             velocity_star = jnp.where(moving2, self.motion.velocity(time_next).astype(self.dtype), velocity_star)
 
         if s.collision:
-            # the collision acts only on pairs closer than collision_distance l0, which a
-            # settled flow has none of (the dam break: one step in the first 200), so it runs,
-            # and the pair geometry at r* is computed again, only when one is there: the step is
-            # the same to the bit, without the collision's pass and one geometry
-            pr_col = operators.pairs(position_star, nbrs.idx)
+            # the collision acts only on pairs closer than collision_distance l0 (all of them
+            # in the packed copies), which a settled flow has none of (the dam break: one
+            # step in its first 200), so it runs, and the pairs at r* are packed again, only
+            # when one is there or the list is rebuilt at the moved positions
+            packed = self._packed_pairs(position_star, nbrs.idx)
+            pr_col = packed[0]  # within max(re_pnd, re_grad) >= 1.5 l0 > collision_distance l0 (Config)
             close = jnp.any(pr_col.within(c.collision_distance * l0))
             dv = increments["collision"] = jax.lax.cond(
                 close, lambda: self._collision(pr_col, velocity_star, kind), lambda: jnp.zeros_like(velocity_star))
             velocity_star = velocity_star + dv
             position_star = position_star + dt * dv
-
-        # 3. at r*
-        nbrs_star = self.search.update(position_star, nbrs)
-        if s.collision:
-            moved = close | neighbours.rebuilt(nbrs, nbrs_star)
-            pr_star = jax.lax.cond(moved, lambda: operators.pairs(position_star, nbrs_star.idx), lambda: pr_col)
+            nbrs_star = self.search.update(position_star, nbrs)
+            packed = jax.lax.cond(close | neighbours.rebuilt(nbrs, nbrs_star),
+                                  lambda: self._packed_pairs(position_star, nbrs_star.idx), lambda: packed)
+            nbrs = nbrs_star
         else:
-            pr_star = operators.pairs(position_star, nbrs_star.idx)
-        nbrs = nbrs_star
-        # the pairs within re_pnd/re_grad (ps) and within re_lap (ps_lap), packed
-        ps, ps_lap, crowded = self._packed_pairs(pr_star)
+            nbrs = self.search.update(position_star, nbrs)
+            packed = self._packed_pairs(position_star, nbrs.idx)
+
+        # 3. at r*: the pairs within re_pnd/re_grad (ps) and within re_lap (ps_lap), packed
+        ps, ps_lap, crowded = packed
         list_overflow = nbrs.did_buffer_overflow
         nbrs = neighbours.flag_overflow(nbrs, jnp.any(crowded))  # a rollout's one overflow flag
         n_star = operators.number_density(self._weights(ps, re_pnd))

@@ -97,6 +97,21 @@ def test_packed_pairs_give_the_sums_and_gradients_of_the_full_list():
                                rtol=1e-10, atol=1e-12)
 
 
+def test_packed_pairs_from_positions_are_the_compacted_full_list_to_the_bit():
+    """``packed_pairs`` skips the full list's geometry; what it returns (indices, mask,
+    offsets, distances) and whether a row was left over must be ``compacted``'s exactly:
+    the step's results are then the same to the bit."""
+    pos, pr, c, idx = lattice_pairs(jitter=0.3, seed=3)
+    for radius in (2.1 * L0, 3.1 * L0):
+        most = int(np.asarray(jnp.sum(pr.within(radius), axis=1)).max())
+        for slots in (most, most - 1):
+            expected, expected_crowded = pr.compacted(radius, slots)
+            packed, crowded = operators.packed_pairs(pos, idx, radius, slots)
+            for field in ("j", "valid", "dx", "r"):
+                np.testing.assert_array_equal(np.asarray(getattr(packed, field)), np.asarray(getattr(expected, field)))
+            assert bool(crowded) == bool(expected_crowded) == (slots < most)
+
+
 @pytest.mark.parametrize("unroll", [None, 3], ids=["fused", "scan"])
 @pytest.mark.parametrize("m", [45, 70, 180], ids=["one-word", "two-words", "three-words"])
 def test_first_true_columns_takes_each_rows_true_entries_in_order(m, unroll):
