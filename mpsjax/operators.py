@@ -157,15 +157,18 @@ def pairs(position: Float[Array, "n 2"], idx: Int[Array, "n m"]) -> Pairs:
 
 def packed_pairs(position: Float[Array, "n 2"], idx: Int[Array, "n m"], radius,
                  slots: int) -> tuple[Pairs, Bool[Array, ""]]:
-    """``pairs(position, idx).compacted(radius, slots)``, to the bit, without the full
+    """``pairs(position, idx).compacted(radius, slots)`` without the full
     list's geometry: the mask of the pairs closer than ``radius`` comes from one pass over
     the list (gather, distance, bits: fused, nothing ``(n, m)`` written), and the geometry
     is gathered afresh for the packed slots only. The full list's ``(n, m, 2)`` offsets and
     ``(n, m)`` distances are then never written to memory and read back; the packed copy
     within ``re_lap`` of the 6,930-particle dam break (36 of 45 slots) with the one within
     ``re_pnd`` packed from it took 1.7-1.8 ms instead of 2.8 (2-core EPYC, 2026-12-24).
-    The packed geometry is the same arithmetic on the same positions, so it is the same
-    numbers and stays differentiable in the positions."""
+    The packed geometry is the same arithmetic on the same positions and stays
+    differentiable in them: the same numbers as ``compacted``'s op by op
+    (``tests/test_operators.py``); compiled into other fusions, ``dx^2 + dy^2`` may be
+    contracted into a fused multiply-add differently, so a step's positions can differ by
+    rounding (4e-10 l0 after 320 steps of the dam break, 7e-11 l0 on the standing wave)."""
     n, m = idx.shape
     if slots >= m:
         return pairs(position, idx), jnp.asarray(False)
@@ -174,7 +177,7 @@ def packed_pairs(position: Float[Array, "n 2"], idx: Int[Array, "n m"], radius,
     dx = position[j] - position[:, None, :]
     r2 = jnp.sum(dx * dx, axis=-1)
     valid = present & (r2 > 0)
-    inside = valid & (jnp.sqrt(jnp.where(valid, r2, 1.0)) < radius)  # Pairs.within, to the bit
+    inside = valid & (jnp.sqrt(jnp.where(valid, r2, 1.0)) < radius)  # as Pairs.within decides it
     source, crowded = first_true_columns(inside, slots)
     filled = source < m
     j = jnp.where(filled, jnp.take_along_axis(j, jnp.where(filled, source, 0), axis=1), 0)

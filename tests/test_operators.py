@@ -100,7 +100,7 @@ def test_packed_pairs_give_the_sums_and_gradients_of_the_full_list():
 def test_packed_pairs_from_positions_are_the_compacted_full_list_to_the_bit():
     """``packed_pairs`` skips the full list's geometry; what it returns (indices, mask,
     offsets, distances) and whether a row was left over must be ``compacted``'s exactly:
-    the step's results are then the same to the bit."""
+    op by op, the same numbers."""
     pos, pr, c, idx = lattice_pairs(jitter=0.3, seed=3)
     for radius in (2.1 * L0, 3.1 * L0):
         most = int(np.asarray(jnp.sum(pr.within(radius), axis=1)).max())
