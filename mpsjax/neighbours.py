@@ -159,14 +159,28 @@ def rebuild(position: Float[Array, "n 2"], nbrs: partition.NeighborList, cutoff:
     grid, cell_capacity = cells.id_buffer.shape[:2], cells.id_buffer.shape[2]
     around = np.array([(a, b) for a in (-1, 0, 1) for b in (-1, 0, 1)], np.int32)  # jax-md's order
     cell = jnp.mod(cells.particle_cell_id[:, None, :] + around[None], jnp.array(grid[::-1], jnp.int32))
-    flat = (cell[..., 0] + cell[..., 1] * grid[1]).ravel()
-    candidate = cells.id_buffer.reshape(-1, cell_capacity)[flat].reshape(n, -1)
-    candidate_position = cells.position_buffer.reshape(-1, cell_capacity, 2)[flat].reshape(n, -1, 2)
-    distance_sq = jnp.sum((position[:, None, :] - candidate_position) ** 2, axis=-1)
-    inside = (distance_sq < cutoff**2) & (candidate < n) & (candidate != jnp.arange(n)[:, None])
-    source, left_over = first_true_columns(inside, nbrs.idx.shape[1], unroll=REBUILD_UNROLL)
-    m = candidate.shape[1]
-    idx = jnp.where(source < m, jnp.take_along_axis(candidate, jnp.minimum(source, m - 1), axis=1), n)
+    flat = cell[..., 0] + cell[..., 1] * grid[1]  # (n, 9): the cells around each particle
+    ids = cells.id_buffer.reshape(-1, cell_capacity)
+    positions = cells.position_buffer.reshape(-1, cell_capacity, 2)
+
+    def inside(k):  # (n, cell capacity): the candidates of cell k closer than the cutoff
+        candidate = ids[flat[:, k]]
+        distance_sq = jnp.sum((position[:, None, :] - positions[flat[:, k]]) ** 2, axis=-1)
+        return (distance_sq < cutoff**2) & (candidate < n) & (candidate != jnp.arange(n)[:, None])
+
+    # the mask in blocks of whole cells a word wide, each summed into its bits in its own pass
+    width = 64 if jax.config.jax_enable_x64 else 32
+    per_word = max(1, width // cell_capacity) if cell_capacity <= width else None
+    if per_word is None:
+        blocks = jnp.concatenate([inside(k) for k in range(9)], axis=1)
+    else:
+        blocks = [jnp.concatenate([inside(k) for k in range(start, min(start + per_word, 9))], axis=1)
+                  for start in range(0, 9, per_word)]
+    source, left_over = first_true_columns(blocks, nbrs.idx.shape[1], unroll=REBUILD_UNROLL)
+    m = 9 * cell_capacity
+    column = jnp.minimum(source, m - 1)
+    candidate = ids[jnp.take_along_axis(flat, column // cell_capacity, axis=1), column % cell_capacity]
+    idx = jnp.where(source < m, candidate, n)
     error = nbrs.error.update(partition.PartitionErrorCode.CELL_LIST_OVERFLOW, cells.did_buffer_overflow)
     error = error.update(partition.PartitionErrorCode.NEIGHBOR_LIST_OVERFLOW, left_over)
     return dataclasses.replace(nbrs, idx=idx, reference_position=position, error=error)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
 from . import kernels
@@ -87,10 +88,13 @@ class Pairs(eqx.Module):
         return packed, crowded
 
 
-def first_true_columns(inside: Bool[Array, "n m"], slots: int,
+def first_true_columns(inside: Bool[Array, "n m"] | list, slots: int,
                        unroll: int | None = None) -> tuple[Int[Array, "n k"], Bool[Array, ""]]:
     """Per row, the indices of the first ``slots`` true entries of ``inside`` in order,
     then ``>= m`` (none left); and whether some row has true entries left over.
+    ``inside`` may also be given as a list of its column blocks, each at most a word
+    wide, in order: each block's bits are then summed in a pass of its own, from
+    whatever computes the block, without the whole mask in memory.
 
     Each row's mask is held as the bits of one unsigned word (64 bits with
     ``jax_enable_x64``, else 32; several words past that) and the lowest set bit is taken
@@ -106,14 +110,22 @@ def first_true_columns(inside: Bool[Array, "n m"], slots: int,
     instead: what the neighbour-list rebuild uses (:mod:`mpsjax.neighbours`, 180
     candidates in three words), where the fused form compiled in 3.9 s against 0.3 s.
     """
-    n, m = inside.shape
     dtype, width = (jnp.uint64, 64) if jax.config.jax_enable_x64 else (jnp.uint32, 32)
+    if isinstance(inside, (list, tuple)):
+        pieces = list(inside)
+    else:
+        pieces = [inside[:, start:start + width] for start in range(0, inside.shape[1], width)]
+    n = pieces[0].shape[0]
+    widths = [piece.shape[1] for piece in pieces]
+    if max(widths) > width:
+        raise ValueError(f"a piece of the mask is wider ({max(widths)}) than a word ({width} bits)")
+    offsets = np.cumsum([0] + widths)
+    m = int(offsets[-1])
     one = jnp.asarray(1, dtype)
     words = []
-    for start in range(0, m, width):
-        chunk = inside[:, start:start + width]
-        bit = jnp.left_shift(one, jnp.arange(chunk.shape[1], dtype=dtype))
-        words.append(jnp.sum(jnp.where(chunk, bit, jnp.asarray(0, dtype)), axis=1, dtype=dtype))
+    for piece in pieces:
+        bit = jnp.left_shift(one, jnp.arange(piece.shape[1], dtype=dtype))
+        words.append(jnp.sum(jnp.where(piece, bit, jnp.asarray(0, dtype)), axis=1, dtype=dtype))
 
     def take_lowest(words):
         if len(words) == 1:  # the common case: an empty word gives width >= m
@@ -125,7 +137,7 @@ def first_true_columns(inside: Bool[Array, "n m"], slots: int,
         for w, word in enumerate(words):
             use = ~taken & (word != 0)
             lowest = word & (~word + one)
-            source = jnp.where(use, jax.lax.population_count(lowest - one).astype(jnp.int32) + width * w, source)
+            source = jnp.where(use, jax.lax.population_count(lowest - one).astype(jnp.int32) + int(offsets[w]), source)
             words[w] = jnp.where(use, word & (word - one), word)
             taken = taken | use
         return words, source
