@@ -135,7 +135,8 @@ def main() -> None:
             dt = scene.defaults["dt"]
             particles = os.path.join(tmp, f"dam_{dx}.txt")
             write_particles(scene, particles)
-            common = {"dx": dx, "dt": dt, "cpu": machine["cpu"], "date": time.strftime("%Y-%m-%d")}
+            common = {"dx": dx, "dt": dt, "cpu": machine["cpu"], "date": time.strftime("%Y-%m-%d"),
+                      "time": time.strftime("%H:%M"), "mpsjax_commit": mpsjax_commit()}
 
             state = os.path.join(tmp, "state.txt")
             ref_check = run_reference(exe, particles, scene.l0, dt, args.check_steps, threads, state)
@@ -186,6 +187,14 @@ def main() -> None:
                 json.dump({"machine": machine, "device": device, "compiler": compiler_version(),
                            "benchmark": "dam break, fixed dt, C++ reference vs mpsjax", "sizes": rows}, f, indent=1)
     print("wrote", args.out)
+
+
+def mpsjax_commit() -> str:
+    """The checkout's commit (short), with ``+changes`` when its package differs from it."""
+    def git(*a):
+        return subprocess.run(["git", *a], capture_output=True, text=True, cwd=HERE).stdout.strip()
+    commit = git("rev-parse", "--short", "HEAD") or "unknown"
+    return commit + ("+changes" if git("status", "--porcelain", "--", "../mpsjax") else "")
 
 
 def compiler_version() -> str:

@@ -215,6 +215,39 @@ def peak_rss() -> str:
     return "\n".join(lines)
 
 
+def cpp_reference(day: str) -> str:
+    """One row per run of benchmarks/cpp_reference.py on ``day`` (``cpp_reference_DAY*.json``,
+    dx 0.0035 m): each variant's fastest / median round (ms per step) and `MPS` with the
+    multigrid over the faster C++ run."""
+    import glob
+
+    variants = [("c++", "MPS", None, 1), ("c++", "MPS", None, 2), ("mpsjax", "MPS", "jacobi", None),
+                ("mpsjax", "MPS", "multigrid", None), ("mpsjax", "MPS-HS-HL-ECS-GC-DS", "multigrid", None)]
+    lines = ["| run | time | mpsjax commit | C++ 1 thread | C++ 2 threads | `MPS` Jacobi | `MPS` multigrid "
+             "| default preset | `MPS` multigrid over the faster C++ run (fastest / median) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for path in sorted(glob.glob(os.path.join(RESULTS, f"cpp_reference_{day}*.json"))):
+        with open(path) as f:
+            size = next(r for r in json.load(f)["sizes"] if r["dx"] == 0.0035)
+        cells, by = [], {}
+        for code, schemes, preconditioner, threads in variants:
+            run = next(r for r in size["runs"] if r["code"] == code and r["schemes"] == schemes
+                       and (preconditioner is None or r["preconditioner"] == preconditioner)
+                       and (threads is None or r["threads"] == threads))
+            by[(code, schemes, preconditioner, threads)] = run
+            cells.append(f"{run['ms_per_step']:.2f} / {run['ms_per_step_median']:.2f}")
+        cpp = [by[("c++", "MPS", None, t)] for t in (1, 2)]
+        mg = by[("mpsjax", "MPS", "multigrid", None)]
+        ratio_fastest = min(r["ms_per_step"] for r in cpp) / mg["ms_per_step"]
+        ratio_median = min(r["ms_per_step_median"] for r in cpp) / mg["ms_per_step_median"]
+        lines.append(f"| `{os.path.basename(path)}` | {size.get('time', '?')} | {size.get('mpsjax_commit', '?')} | "
+                     + " | ".join(cells) + f" | **{ratio_fastest:.2f}** / {ratio_median:.2f} |")
+    lines.append("")
+    lines.append("(ms per step, fastest / median of the rounds taken in turn; dam break dx 0.0035 m, 6,930 "
+                 "particles, 200 steps; `python benchmarks/cpp_reference.py --dx 0.0035 --steps 200 --rounds 5`)")
+    return "\n".join(lines)
+
+
 TABLES = {
     "convergence-standing-wave": lambda: convergence("standing-wave"),
     "convergence-elliptic-drop": lambda: convergence("elliptic-drop"),
@@ -226,6 +259,7 @@ TABLES = {
     "solitary": solitary,
     "solitary-budget": solitary_budget,
     "peak-rss": peak_rss,
+    "cpp-reference-2026-12-24": lambda: cpp_reference("2026-12-24"),
 }
 DOCS = [os.path.join(ROOT, "docs", name) for name in ("numerics.md", "benchmarks.md")]
 
