@@ -326,7 +326,7 @@ class Multigrid(eqx.Module):
         def restrict(v):
             return jax.ops.segment_sum(self.prolongation * v, row, num_segments=rows)
 
-        def prolong(e):
+        def prolong(e):  # e materialised: else XLA recomputes the coarse cycle's last product per particle
             return self.prolongation * materialised(e)[row]
 
         return _vcycle(self.operator, self.inverse_diagonal, restrict, prolong, r, h.sweeps,
@@ -349,7 +349,7 @@ class Multigrid(eqx.Module):
         def restrict(v):
             return jax.ops.segment_sum(v, parent, num_segments=levels[index + 1].cells)
 
-        def prolong(e):
+        def prolong(e):  # materialised, as above: the step 1.05-1.10x on the dam break (2026-12-24)
             return materialised(e)[parent]
 
         return _vcycle(matvec, c.inverse_diagonals[index], restrict, prolong, r, self.hierarchy.sweeps,

@@ -12,8 +12,8 @@
   side of the scene's domain (free-space displacements are used, so wrapped cells only
   add candidates, never pairs).
 * A rebuild (:func:`rebuild`) is jax-md's cell-list search with mpsjax's own packing of
-  each row's candidates: the same list, in the same order, in about 6 ms instead of
-  10.2-12.1 at 6,930 particles (the dam break rebuilds every 3-5 steps).
+  each row's candidates: the same list, in the same order, in 4.6-5.4 ms at 6,930
+  particles (jax-md's own: 10.2-12.1; the dam break rebuilds every 3-5 steps).
 * Overflow is reported through ``did_buffer_overflow`` (sticky inside a scan): the
   driver reallocates (at least 1.15x the capacity) and redoes the chunk.
 """
@@ -148,9 +148,12 @@ def rebuild(position: Float[Array, "n 2"], nbrs: partition.NeighborList, cutoff:
     around it, 9 x the cell capacity candidates (180 at 6,930 particles). jax-md masks them
     by distance, then recomputes every candidate's distance and packs the row with a
     cumulative sum and a scatter: 8 of the 10.7 ms of its rebuild on the 2-core EPYC. Here
-    the distances are computed once and the row is packed from the mask with
-    :func:`mpsjax.operators.first_true_columns` (1.6 ms): the same ids in the same order,
-    so the list, and every result, are bit-for-bit jax-md's (``tests/test_neighbours.py``).
+    the distances are computed once, cell by cell, the mask summed into the bits of one
+    word per block of whole cells (3 cells of 20 in a 64-bit word), and the row packed from
+    the bits with :func:`mpsjax.operators.first_true_columns`; only the kept slots' ids are
+    gathered, so the ``(n, 180)`` candidate ids, positions and mask are not kept (8.0-9.7
+    -> 4.6-5.4 ms against the whole mask, 2026-12-24). The same ids in the same order, so
+    the list, and every result, are bit-for-bit jax-md's (``tests/test_neighbours.py``).
     A row with more neighbours than slots, or a cell with more particles than its capacity,
     sets jax-md's (sticky) overflow bits, and the driver reallocates.
     """

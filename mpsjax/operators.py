@@ -169,13 +169,13 @@ def pairs(position: Float[Array, "n 2"], idx: Int[Array, "n m"]) -> Pairs:
 
 def packed_pairs(position: Float[Array, "n 2"], idx: Int[Array, "n m"], radius,
                  slots: int) -> tuple[Pairs, Bool[Array, ""]]:
-    """``pairs(position, idx).compacted(radius, slots)`` without the full
-    list's geometry: the mask of the pairs closer than ``radius`` comes from one pass over
-    the list (gather, distance, bits: fused, nothing ``(n, m)`` written), and the geometry
-    is gathered afresh for the packed slots only. The full list's ``(n, m, 2)`` offsets and
-    ``(n, m)`` distances are then never written to memory and read back; the packed copy
-    within ``re_lap`` of the 6,930-particle dam break (36 of 45 slots) with the one within
-    ``re_pnd`` packed from it took 1.7-1.8 ms instead of 2.8 (2-core EPYC, 2026-12-24).
+    """``pairs(position, idx).compacted(radius, slots)`` without the full list's geometry:
+    the mask of the pairs closer than ``radius`` is computed from the positions and summed
+    into its bits directly, and the geometry is gathered afresh for the packed slots only,
+    so the full list's ``(n, m, 2)`` offsets and ``(n, m)`` distances are not kept. The
+    packed copy within ``re_lap`` of the 6,930-particle dam break (36 of 45 slots), with
+    the one within ``re_pnd`` packed from it, took 1.7-1.8 ms instead of 2.8 (2-core EPYC,
+    2026-12-24; the step 1.12x / 1.04x, fastest / median, ``ab_step.py``).
     The packed geometry is the same arithmetic on the same positions and stays
     differentiable in them: the same numbers as ``compacted``'s op by op
     (``tests/test_operators.py``); compiled into other fusions, ``dx^2 + dy^2`` may be
