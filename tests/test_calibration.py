@@ -64,6 +64,7 @@ def test_a_loss_of_another_scene_or_none_is_a_clear_error():
         calibrate(scenes.build("hydrostatic", dx=0.04), Config(dt=2e-3), ("viscosity",), horizon=0.01, iters=1)
 
 
+@pytest.mark.slow  # CI budget: see README *Tests* (47-52 s in CI's slow spell of 2026-12-24)
 def test_an_ensemble_loss_is_the_mean_of_its_members():
     """``members = 2``: the loss and its gradient are the means over the two perturbed
     starts of :func:`mpsjax.rollouts.perturbed_states` (same seed), each computed here

@@ -207,6 +207,7 @@ def test_gradient_is_the_same_with_either_preconditioner():
                                                                         rel=1e-6), name
 
 
+@pytest.mark.slow  # CI budget: see README *Tests* (47-52 s in CI's slow spell of 2026-12-24)
 def test_gradient_through_kept_coarse_levels_is_the_same():
     """A Rollout that carries the coarse levels (``keep_coarse_levels=True``) differentiates
     as one that rebuilds them every step: they carry no gradient (built from the operator

@@ -135,6 +135,7 @@ print(json.dumps(out))
 """
 
 
+@pytest.mark.slow  # CI budget: see README *Tests* (47-52 s in CI's slow spell of 2026-12-24)
 def test_sharded_ensemble_on_two_devices_equals_the_members_run_alone(tmp_path):
     """4 members on 2 forced CPU devices (``--xla_force_host_platform_device_count=2``, a
     fresh process: the device count is fixed at JAX's start): each device runs its two
