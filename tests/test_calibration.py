@@ -36,6 +36,7 @@ def test_unknown_parameter_is_a_clear_error():
         calibrate(scene, Config(dt=1.25e-3), ("ds_strenght",), horizon=0.01, iters=1)
 
 
+@pytest.mark.slow  # CI budget: see README *Tests* (28-48 s in CI's slow spell of 2026-12-24)
 def test_a_user_loss_is_minimised():
     """Any traceable ``loss(trajectory)``: here the kinetic energy after 20 steps of a
     hydrostatic tank (dx 0.04 m) settling from a 0.1 l0 perturbation, against the

@@ -118,6 +118,7 @@ def test_coarse_levels_of_an_earlier_operator_keep_the_cycle_spd_on_todays_unkno
     np.testing.assert_allclose(np.asarray(x), np.linalg.solve(dense(op_now, n), np.asarray(b)), rtol=1e-8, atol=1e-12)
 
 
+@pytest.mark.slow  # CI budget: see README *Tests* (28-48 s in CI's slow spell of 2026-12-24)
 def test_kept_coarse_levels_give_the_step_its_answer_and_are_rebuilt_every_max_age_steps():
     """40 steps of the standing wave (2,534 particles, multigrid) carrying the coarse levels
     (``initial_state``'s default) against rebuilding them every step: the same CG counts to
