@@ -182,20 +182,13 @@ def packed_pairs(position: Float[Array, "n 2"], idx: Int[Array, "n m"], radius,
     contracted into a fused multiply-add differently, so a step's positions can differ by
     rounding (4e-10 l0 after 320 steps of the dam break, 7e-11 l0 on the standing wave)."""
     n, m = idx.shape
+    full = pairs(position, idx)  # only its mask is used: XLA keeps none of its geometry
     if slots >= m:
-        return pairs(position, idx), jnp.asarray(False)
-    present = idx < n
-    j = jnp.where(present, idx, 0)
-    dx = position[j] - position[:, None, :]
-    r2 = jnp.sum(dx * dx, axis=-1)
-    valid = present & (r2 > 0)
-    inside = valid & (jnp.sqrt(jnp.where(valid, r2, 1.0)) < radius)  # as Pairs.within decides it
-    source, crowded = first_true_columns(inside, slots)
+        return full, jnp.asarray(False)
+    source, crowded = first_true_columns(full.within(radius), slots)
     filled = source < m
-    j = jnp.where(filled, jnp.take_along_axis(j, jnp.where(filled, source, 0), axis=1), 0)
-    dx = position[j] - position[:, None, :]
-    r = jnp.sqrt(jnp.where(filled, jnp.sum(dx * dx, axis=-1), 1.0))
-    return Pairs(j=j, valid=filled, dx=jnp.where(filled[..., None], dx, 0.0), r=jnp.where(filled, r, 1.0)), crowded
+    idx = jnp.where(filled, jnp.take_along_axis(idx, jnp.where(filled, source, 0), axis=1), n)
+    return pairs(position, idx), crowded  # padding n: the same masks and placeholders as compacted's
 
 
 def materialised(v: Array) -> Array:
