@@ -55,6 +55,7 @@ class State(eqx.Module):
     step: Int[Array, ""]
     moving: Bool[Array, " n"] | None = None  # particles following Model.motion (None: no motion)
     coarse_levels: multigrid.CoarseLevels | None = None  # the multigrid's, kept between steps (None: not kept)
+    solved_pressure: Float[Array, " n"] | None = None  # CG's solution before the clamp: the next solve's start
 
 
 class StepInfo(eqx.Module):
@@ -160,7 +161,17 @@ class Model:
             step=jnp.asarray(0, jnp.int32),
             coarse_levels=multigrid.CoarseLevels.unbuilt(self.coarse_grids, scene.n, dt)
             if keep_coarse_levels and self.coarse_grids is not None else None,
+            solved_pressure=jnp.zeros(scene.n, dt) if self._keeps_solved_pressure else None,
         )
+
+    @property
+    def _keeps_solved_pressure(self) -> bool:
+        """Whether the state carries CG's unclamped solution as the next solve's start:
+        when the step clamps and warm-starts the standard PPE. Measured (dam break, 6,930
+        particles, ``MPS``, multigrid): CG ... iterations a step from the clamped pressure,
+        ... from the unclamped one (the clamp is a jump the next solve must undo)."""
+        c = self.config
+        return c.schemes.clamp_negative and c.cg_warm_start and c.schemes.ppe != "projection"
 
     def allocate(self, state: State, capacity: int | None = None):
         return self.search.allocate(state.position, capacity)
@@ -482,7 +493,8 @@ class Model:
                 ps_lap.j, coefficient, unknown, rho * params.compressibility / dt**2)
             rhs = jnp.where(unknown, -source, 0.0)
             offset = 0.0
-            guess = state.pressure if c.cg_warm_start else jnp.zeros_like(state.pressure)
+            guess = (state.solved_pressure if self._keeps_solved_pressure
+                     else state.pressure if c.cg_warm_start else jnp.zeros_like(state.pressure))
         mg, coarse_levels = None, state.coarse_levels
         if self.coarse_grids is not None:
             if coarse_levels is not None:
@@ -548,7 +560,8 @@ class Model:
             position_new = position_new + shift
 
         new_state = State(position=position_new, velocity=velocity_new, pressure=p, kind=kind,
-                          time=time_next, step=state.step + 1, moving=state.moving, coarse_levels=coarse_levels)
+                          time=time_next, step=state.step + 1, moving=state.moving, coarse_levels=coarse_levels,
+                          solved_pressure=p_solved if self._keeps_solved_pressure else None)
         budget = None
         if c.budget:
             budget = self._budget(state, new_state, increments, wall_force if self.motion is not None else None,

@@ -1,5 +1,7 @@
 """Operator tests on square lattices (docs/numerics.md section 5)."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -149,8 +151,7 @@ def test_compressive_velocity_gives_positive_pressure(schemes):
     scene, model = _still_block_model(schemes)
     state = model.initial_state(scene)
     # uniform compression u = -c x: r_ij . u_ij < 0 for every pair
-    state = state.__class__(position=state.position, velocity=-0.5 * state.position, pressure=state.pressure,
-                            kind=state.kind, time=state.time, step=state.step)
+    state = dataclasses.replace(state, velocity=-0.5 * state.position)
     nbrs = model.allocate(state)
     new, _, info = model.step(state, nbrs, Params(), 1e-3)
     centre = int(np.argmin(np.linalg.norm(scene.position, axis=1)))
@@ -266,8 +267,7 @@ def test_mixed_source_corrects_a_compression_at_rest(mixed):
     (p > 0 at the centre)."""
     scene, model = _still_block_model(Schemes(hs=True, mixed_source=mixed, collision=False))
     state = model.initial_state(scene)
-    state = state.__class__(position=0.97 * state.position, velocity=state.velocity, pressure=state.pressure,
-                            kind=state.kind, time=state.time, step=state.step)
+    state = dataclasses.replace(state, position=0.97 * state.position)
     new, _, _ = model.step(state, model.allocate(state), Params(), 1e-3)
     centre = int(np.argmin(np.linalg.norm(scene.position, axis=1)))
     if mixed:
