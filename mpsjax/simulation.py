@@ -137,11 +137,13 @@ def fit_packed_slots(model: Model, state: State, nbrs, crowded=(False, False)) -
 
 def state_at_frame(state: State, frame: dict, dtype) -> State:
     """``state`` with the position, velocity, pressure, time and step of a run file's frame
-    (:func:`mpsjax.io.last_frame`): where a resumed run starts."""
+    (:func:`mpsjax.io.last_frame`): where a resumed run starts. A file holds the clamped
+    pressure only, so the first solve starts from it (a few more CG iterations, once)."""
+    pressure = jnp.asarray(frame["pressure"], dtype)
     return dataclasses.replace(
         state, position=jnp.asarray(frame["position"], dtype), velocity=jnp.asarray(frame["velocity"], dtype),
-        pressure=jnp.asarray(frame["pressure"], dtype), time=jnp.asarray(frame["time"], state.time.dtype),
-        step=jnp.asarray(frame["step"], jnp.int32))
+        pressure=pressure, time=jnp.asarray(frame["time"], state.time.dtype), step=jnp.asarray(frame["step"], jnp.int32),
+        solved_pressure=None if state.solved_pressure is None else pressure)
 
 
 def clock_tolerance(dtype) -> float:

@@ -167,9 +167,11 @@ class Model:
     @property
     def _keeps_solved_pressure(self) -> bool:
         """Whether the state carries CG's unclamped solution as the next solve's start:
-        when the step clamps and warm-starts the standard PPE. Measured (dam break, 6,930
-        particles, ``MPS``, multigrid): CG ... iterations a step from the clamped pressure,
-        ... from the unclamped one (the clamp is a jump the next solve must undo)."""
+        when the step clamps and warm-starts the standard PPE. The clamp is a jump the
+        next solve would otherwise have to undo; measured (dam break, 6,930 particles, 200
+        steps of its default dt, multigrid): CG 17.26 -> 15.38 iterations a step with
+        ``MPS``, 18.51 -> 18.19 with the default preset; the C++ reference's Jacobi-CG
+        136.3 -> 125.7 (benchmarks/cpp/mps_reference.cpp, which starts the same way)."""
         c = self.config
         return c.schemes.clamp_negative and c.cg_warm_start and c.schemes.ppe != "projection"
 

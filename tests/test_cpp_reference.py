@@ -6,9 +6,11 @@ Coarse dam break (dx = 14.6 mm, 1,048 particles, 400 steps of 0.86 ms = 0.35 s: 
 surge has hit the right wall, so the collision model, the surface test, the clamp and the
 neighbour rebuilds all act; CG ~40 iterations a step). The codes sum pairs in different
 orders, so they differ by rounding only, which the flow amplifies: measured 5.6e-10 l0
-after these 400 steps (9e-8 l0 after 500). Tolerance 1e-6 l0; a change of method is far
-outside it (measured, mpsjax changed and the C++ not: without the collision model 1.07 l0,
-with the PND-only surface test 10.6 l0).
+after these 400 steps (9e-8 l0 after 500; 1.9e-9 l0 with CG started from the unclamped
+solution in both, 2026-12-24). Tolerance 1e-6 l0; a change of method is far outside it
+(measured, mpsjax changed and the C++ not: without the collision model 1.07 l0, with the
+PND-only surface test 10.6 l0; the C++ CG started from the clamped pressure
+(``--warm-start clamped``) 2.1e-4 l0 and 39.76 CG iterations a step against 38.01).
 """
 
 import os

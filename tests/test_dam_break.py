@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from mpsjax import Config, Schemes, report, scenes, simulate
+from mpsjax import Config, Model, Schemes, report, scenes, simulate
 from mpsjax.operators import FLUID
 
 A = 0.146
@@ -52,3 +52,20 @@ def test_front_is_slower_than_shallow_water_bound(result):
 def test_time_step_does_not_collapse_after_impact(result):
     run, m = result
     assert m["dt_min"] > 0.5 * run.config.dt
+
+
+def test_the_next_solve_starts_from_the_unclamped_pressure(result):
+    """The state keeps CG's solution before the clamp (the next step's start, mpsjax/step.py
+    ``_keeps_solved_pressure``) and the clamped pressure it moved the particles with: after
+    the impact the surge's tail holds tensile pressures, which the clamp sets to zero."""
+    run, _ = result
+    solved, pressure = np.asarray(run.state.solved_pressure), np.asarray(run.state.pressure)
+    assert np.array_equal(pressure, np.maximum(solved, 0.0))
+    assert np.sum(solved < 0) > 10  # the clamp acted: the two differ
+
+
+def test_a_step_without_the_clamp_keeps_no_second_pressure():
+    scene = scenes.build("dam-break", dx=0.0146)
+    for schemes, kept in (("EC", False), ("MPS", True)):
+        state = Model.build(scene, Config(schemes=Schemes.parse(schemes))).initial_state(scene)
+        assert (state.solved_pressure is not None) == kept, schemes

@@ -14,8 +14,10 @@
 //      n* < 0.97 n0 and the neighbour count within re_lap < 0.85 N0 (and not a dummy);
 //   5. PPE  sum_j K_ij (p_i - p_j) + (rho alpha/dt^2) p_i = gamma (rho/dt^2)(n* - n0)/n0
 //      over the unknowns (not dummy, not surface), K_ij = (2d/(lambda n0)) w(r_ij, re_lap)
-//      over non-dummy j; Jacobi-preconditioned CG from the last pressure, stopping at
-//      ||b - A p|| <= tol ||b||; negative pressures clamped to 0;
+//      over non-dummy j; Jacobi-preconditioned CG from the last step's solution before
+//      its clamp (--warm-start solved, mpsjax's start; --warm-start clamped: from the
+//      clamped pressure, as before 2026-12-24), stopping at ||b - A p|| <= tol ||b||;
+//      negative pressures clamped to 0;
 //   6. corrector: u' = -(dt/rho) (d/n0) sum_j (p_j - p_hat_i) r_ij w / r^2 (re_grad,
 //      non-dummy j, p_hat_i = min(p_i, p_j)), u = u* + u', r = r* + dt u'.
 //
@@ -53,6 +55,7 @@ struct Settings {
   double re_pnd = 2.1, re_grad = 2.1, re_lap = 3.1, skin = 0.5;  // ratios of l0
   double beta = 0.97, count_beta = 0.85, collision_distance = 0.5, restitution = 0.2;
   double tol = 1e-8;
+  bool warm_from_solved = true;  // CG starts from the last solution before the clamp
   int steps = 0, maxiter = 1000;
   std::string input, state;
 };
@@ -158,7 +161,7 @@ struct NeighbourList {
 struct Solver {
   Settings s;
   int n = 0;
-  std::vector<double> x, y, u, v, p;
+  std::vector<double> x, y, u, v, p, p_solved;
   std::vector<int> kind;
   Lattice ref_pnd, ref_grad, ref_lap;
   NeighbourList nbrs;
@@ -177,7 +180,7 @@ struct Solver {
     x.resize(n); y.resize(n); kind.resize(n);
     for (int i = 0; i < n; ++i) in >> x[i] >> y[i] >> kind[i];
     if (!in) throw std::runtime_error("malformed particle file " + s.input);
-    u.assign(n, 0); v.assign(n, 0); p.assign(n, 0);
+    u.assign(n, 0); v.assign(n, 0); p.assign(n, 0); p_solved.assign(n, 0);
     for (auto* a : {&xs, &ys, &us, &vs, &du, &dv, &pnd, &b, &diag, &r, &z, &q, &dir}) a->assign(n, 0);
     unknown.assign(n, 0);
     csr_start.assign(n + 1, 0);
@@ -290,9 +293,12 @@ struct Solver {
         ++e;
       }
     }
+#pragma omp parallel for schedule(static)
+    for (int i = 0; i < n; ++i) p[i] = unknown[i] ? (s.warm_from_solved ? p_solved[i] : p[i]) : 0.0;
     int its = conjugate_gradients();
     cg_total += its;
     cg_max = std::max(cg_max, its);
+    if (s.warm_from_solved) p_solved = p;
 
     // 6. corrector: p_min gradient of the clamped pressure over non-dummy neighbours
 #pragma omp parallel for schedule(static)
@@ -334,7 +340,7 @@ struct Solver {
     }
   }
 
-  // Jacobi-preconditioned CG on A p = b, warm-started from the last (clamped) pressure.
+  // Jacobi-preconditioned CG on A p = b from the p it is given.
   int conjugate_gradients() {
     double bb = 0;
 #pragma omp parallel for schedule(static) reduction(+ : bb)
@@ -384,7 +390,7 @@ struct Solver {
 
 Settings parse(int argc, char** argv) {
   Settings s;
-  if (argc < 2) throw std::runtime_error("usage: mps_reference PARTICLES --l0 M --dt S --steps N [--state FILE]");
+  if (argc < 2) throw std::runtime_error("usage: mps_reference PARTICLES --l0 M --dt S --steps N [--state FILE] [--warm-start solved|clamped]");
   s.input = argv[1];
   for (int a = 2; a + 1 < argc; a += 2) {
     std::string key = argv[a];
@@ -394,6 +400,11 @@ Settings parse(int argc, char** argv) {
     else if (key == "--steps") s.steps = std::atoi(val);
     else if (key == "--tol") s.tol = std::atof(val);
     else if (key == "--state") s.state = val;
+    else if (key == "--warm-start") {
+      if (std::strcmp(val, "solved") != 0 && std::strcmp(val, "clamped") != 0)
+        throw std::runtime_error("--warm-start must be solved or clamped");
+      s.warm_from_solved = std::strcmp(val, "solved") == 0;
+    }
     else throw std::runtime_error("unknown option " + key);
   }
   if (!(s.l0 > 0)) throw std::runtime_error("--l0 must be > 0");
@@ -422,10 +433,11 @@ int main(int argc, char** argv) {
     std::printf(
         "{\"particles\": %d, \"steps\": %d, \"threads\": %d, \"first_step_s\": %.6f, \"run_time_s\": %.6f, "
         "\"particle_steps_per_second\": %.6g, \"ms_per_step\": %.6g, \"cg_iterations_mean\": %.4f, "
-        "\"cg_iterations_max\": %d, \"neighbour_rebuilds\": %d, \"neighbour_capacity\": %d}\n",
+        "\"cg_iterations_max\": %d, \"neighbour_rebuilds\": %d, \"neighbour_capacity\": %d, \"warm_start\": \"%s\"}\n",
         solver.n, settings.steps, omp_get_max_threads(), t1 - t0, t2 - t1,
         timed > 0 ? double(solver.n) * timed / (t2 - t1) : 0.0, timed > 0 ? 1e3 * (t2 - t1) / timed : 0.0,
-        double(solver.cg_total) / settings.steps, solver.cg_max, solver.nbrs.rebuilds, solver.nbrs.capacity);
+        double(solver.cg_total) / settings.steps, solver.cg_max, solver.nbrs.rebuilds, solver.nbrs.capacity,
+        settings.warm_from_solved ? "solved" : "clamped");
     if (!settings.state.empty()) {
       FILE* f = std::fopen(settings.state.c_str(), "w");
       if (!f) throw std::runtime_error("cannot write " + settings.state);
