@@ -85,34 +85,41 @@ def preconditioned_cg(matvec, b, x0, precondition, tol: float, maxiter: int):
     stopping at ``||r|| <= tol ||b||``.
 
     Written with ``lax.while_loop`` so that the iteration count and the residual are
-    returned (``jax.scipy.sparse.linalg.cg`` returns neither).
+    returned (``jax.scipy.sparse.linalg.cg`` returns neither). The inner products are
+    sums of products, not ``jnp.vdot``: XLA's CPU dot kernel cost ~11 us each on 6,930
+    values (three an iteration, 5 % of it, dam break 2026-12-24), where a sum fuses into
+    the loop that makes its operands; ``r . r`` is carried, so the loop's test reads it.
     """
-    b_norm = jnp.sqrt(jnp.vdot(b, b))
+    b_norm = jnp.sqrt(_dot(b, b))
     tiny = jnp.finfo(b.dtype).tiny
     threshold = tol * jnp.maximum(b_norm, tiny)
 
     r0 = b - matvec(x0)
     z0 = precondition(r0)
-    init = (x0, r0, z0, jnp.vdot(r0, z0), jnp.asarray(0, jnp.int32))
+    init = (x0, r0, z0, _dot(r0, z0), _dot(r0, r0), jnp.asarray(0, jnp.int32))
 
     def cond(carry):
-        _, r, _, _, k = carry
-        return (jnp.sqrt(jnp.vdot(r, r)) > threshold) & (k < maxiter)
+        *_, rr, k = carry
+        return (jnp.sqrt(rr) > threshold) & (k < maxiter)
 
     def body(carry):
-        x, r, d, rz, k = carry
+        x, r, d, rz, _, k = carry
         Ad = matvec(d)
-        step = rz / jnp.vdot(d, Ad)
+        step = rz / _dot(d, Ad)
         x = x + step * d
         r = r - step * Ad
         z = precondition(r)
-        rz_new = jnp.vdot(r, z)
+        rz_new = _dot(r, z)
         d = z + (rz_new / rz) * d
-        return x, r, d, rz_new, k + 1
+        return x, r, d, rz_new, _dot(r, r), k + 1
 
-    x, r, _, _, k = jax.lax.while_loop(cond, body, init)
-    residual = jnp.sqrt(jnp.vdot(r, r)) / jnp.maximum(b_norm, tiny)
+    x, _, _, _, rr, k = jax.lax.while_loop(cond, body, init)
+    residual = jnp.sqrt(rr) / jnp.maximum(b_norm, tiny)
     return x, SolveInfo(iterations=k, residual=residual)
+
+
+def _dot(a, b):
+    return jnp.sum(a * b)
 
 
 PRECONDITIONERS = ("jacobi", "multigrid", "none")

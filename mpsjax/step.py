@@ -320,7 +320,7 @@ class Model:
             ], -2) / safe_det[:, None, None]
             eye = DIM * jnp.eye(DIM, dtype=p.dtype)
             correction = jnp.where(ok[:, None, None], inv, eye) / DIM
-            grad = jnp.einsum("nab,nb->na", correction, grad)
+            grad = jnp.sum(correction * grad[:, None, :], axis=-1)  # not einsum: a dot kernel per call on CPU
         return grad
 
     def _collision(self, pr, velocity, kind) -> Float[Array, "n 2"]:
@@ -374,7 +374,7 @@ class Model:
         w = self._weights(pr, c.re_grad * self.l0, mask=pr.gather(kind != DUMMY))
         du = pr.gather(velocity) - velocity[:, None, :]
         grad_u = jnp.stack([operators.gradient(pr, du[..., a], w, self.ref_grad.n0) for a in range(DIM)], axis=1)
-        return shift, jnp.einsum("nab,nb->na", grad_u, shift)
+        return shift, jnp.sum(grad_u * shift[:, None, :], axis=-1)
 
     # ------------------------------------------------------------------ step
 
