@@ -73,7 +73,7 @@ break, full preset, A/B in one process, each variant twice, 2026-12-17): 0.82-0.
 (1.6) and the solitary flume (1.04) have fewer cells than particles."""
 
 
-CELLS_PER_PARTICLE = 0.5
+CELLS_PER_PARTICLE = 0.35
 """Rows of the occupied-cell level 1 per particle that can be a PPE unknown
 (:attr:`Hierarchy.active`). The unknowns are interior particles (full PND), about 4 to a
 cell of 2 l0 on a lattice: the dam break at dx 0.0035 m (5,200 non-dummy particles) had
