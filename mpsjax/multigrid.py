@@ -76,10 +76,13 @@ break, full preset, A/B in one process, each variant twice, 2026-12-17): 0.82-0.
 CELLS_PER_PARTICLE = 0.35
 """Rows of the occupied-cell level 1 per particle that can be a PPE unknown
 (:attr:`Hierarchy.active`). The unknowns are interior particles (full PND), about 4 to a
-cell of 2 l0 on a lattice: the dam break at dx 0.0035 m (5,200 non-dummy particles) had
-at most 1,327 occupied cells to 1 s, 3.1-3.2 unknowns per occupied cell (2026-12-23).
-Until then a row per particle was stored (5,200), 4x the cells in use, and every V-cycle
-swept them all."""
+cell of 2 l0 on a lattice. Measured (dam break, default preset, to 2 s, impact and
+splash included, 2026-12-24): at most 0.260 occupied cells per non-dummy particle at dx
+0.005 m (749 of 2,884) and at 0.0035 m (1,354 of 5,200), at least 2.97 unknowns per
+occupied cell; 0.35 leaves 35 % over that. Every V-cycle sweeps all the rows, so fewer
+rows are faster: 0.5 -> 0.35 (2,600 -> 1,820 rows at 0.0035 m) ran the dam break
+``MPS`` step 1.06x / 1.03x faster (``ab_step.py``, same positions to the bit). Until
+2026-12-23 a row per particle was stored, 4x the cells in use."""
 
 
 @dataclasses.dataclass(frozen=True)
