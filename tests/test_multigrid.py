@@ -150,7 +150,8 @@ def test_kept_coarse_levels_give_the_step_its_answer_and_are_rebuilt_every_max_a
 
 def test_hierarchy_stores_occupied_cells_only_for_sparse_domains():
     lo, hi = (0.0, 0.0), (40 * L0, 40 * L0)  # 21 x 21 cells of 2 l0
-    assert multigrid.Hierarchy.build(lo, hi, L0, 3.1 * L0, particles=100).active == 50  # 0.23 of the cells
+    # 0.23 of the cells: CELLS_PER_PARTICLE (0.35) rows per particle
+    assert multigrid.Hierarchy.build(lo, hi, L0, 3.1 * L0, particles=100).active == 35
     assert multigrid.Hierarchy.build(lo, hi, L0, 3.1 * L0, particles=400).active is None
     assert multigrid.Hierarchy.build(lo, hi, L0, 3.1 * L0).active is None
 
