@@ -16,9 +16,10 @@ symmetric V-cycle of an aggregation multigrid whose coarse spaces are Cartesian 
   stencil, radius ``ceil(s/2)``), until at most ``COARSEST`` cells remain, where the
   system is solved exactly (dense Cholesky; empty cells get an identity row).
 
-Each level smooths with damped Jacobi (``omega = 2/3``), the same number of sweeps before
+Each level smooths with damped Jacobi (``OMEGA = 0.9``; ``OTHER_OMEGA = 2/3`` for a particle-level
+smoother that is not a Laplacian), the same number of sweeps before
 and after the coarse correction, starting from zero, and scales the coarse correction by
-``OVERCORRECTION = 1.4`` (over-correction by aggregation, Blaheta 1988: a piecewise-constant
+``OVERCORRECTION = 1.6`` (over-correction by aggregation, Blaheta 1988: a piecewise-constant
 coarse space under-corrects smooth errors). So the V-cycle is a fixed, symmetric,
 positive-definite linear map (what CG requires) for any positive factor: the symmetrised
 smoother is SPD and the scaled coarse term adds a positive semi-definite one, level by
@@ -47,17 +48,40 @@ from jaxtyping import Array, Float, Int
 from .operators import materialised
 from .pressure import PoissonOperator
 
-OMEGA = 2.0 / 3.0
+OMEGA = 0.9
+"""Damping of the Jacobi sweeps on every level whose operator is a PPE Laplacian
+(:class:`mpsjax.pressure.PoissonOperator`) or its Galerkin product. A cycle is SPD when
+each smoother converges, ``OMEGA lambda_max(D^-1 A) < 2`` (sufficient): those operators
+have non-negative pair couplings and a diagonal of at least their sum (weakly
+diagonally dominant M-matrices, and so are the sums over aggregates), so
+``lambda_max(D^-1 A) <= 2`` and any ``OMEGA < 1`` will do."""
+OTHER_OMEGA = 2.0 / 3.0
+"""Damping of the particle level's sweeps with any other smoother: the projection's
+``D M D^T`` (``EC``), whose couplings have either sign. Its ``lambda_max(D^-1 A)``: 1.89
+on the standing wave and the dam break (1.26 at 2/3), 3.84 on the 0.1 l0-disordered tank
+of ``tests/schemes/test_projection.py``, where the cycle measured SPD at 2/3 and not at 0.9
+(smallest eigenvalue -3.5e-5), though ``EC`` would gain from it (every level at 0.9 /
+1.6: standing wave 23.25 -> 21.99 CG iterations, solitary wave dx 0.01 m 15.83 -> 14.88)."""
+OTHER_OVERCORRECTION = 1.4
+"""Scale of every level's coarse correction with such a smoother."""
 COARSEST = 256  # default: cells at most on the level solved exactly
-OVERCORRECTION = 1.4
-"""Scale of every level's coarse correction. CG iterations per step (tolerance 1e-8,
-full preset, 2026-12-17), factor 1 -> 1.4: dam break 2,464 particles 19.9 -> 16.1, 9,198
-30.0 -> 20.1, 38,500 39.0 -> 23.6; standing wave 5,920 17.0 -> 13.4; tank 12,184 18.8 -> 12.7;
-solitary-wave flume 16,992 14.4 -> 13.8. 1.5-1.8 do as well or slightly better on the dam
-break and tank and worse on the shallow flume (1.6: 15.6); scaling the particle level only
-gains little (dam break 9,198: 27.6). Any factor > 0 keeps the cycle SPD; the recursion
-compounds it (top eigenvalue of ``M A`` 2.9 at 1.8 on the 3-level test problem), so the
-two-grid bound of 2 does not apply."""
+OVERCORRECTION = 1.6
+"""Scale of every level's coarse correction (with a Laplacian smoother; else
+:data:`OTHER_OVERCORRECTION`). Tuned with :data:`OMEGA` (2026-12-24, CG iterations per
+step over the first 100-200 steps, tolerance 1e-8; ``OMEGA`` / ``OVERCORRECTION`` 2/3 /
+1.4, the settings from 2026-12-17 to 2026-12-24 -> 0.9 / 1.6): dam break dx 0.0035 m (6,930
+particles) ``MPS`` 15.38 -> 11.84, default preset 18.19 -> 13.90; dx 0.0017 m (21,848)
+``MPS`` 18.02 -> 13.85, default 20.68 -> 15.76; standing wave dx 0.01 m default 14.41 ->
+11.71; solitary wave dx 0.01 m default 11.47 -> 10.12. Also measured on the dam break at
+6,930 (``MPS`` / default): 0.8 / 1.4 13.73 / 16.28, 0.8 / 1.6 12.77 / 14.94, 0.9 / 1.4
+12.97 / 15.42, 0.9 / 1.8 11.78 / 13.68, 0.95 / 1.6 11.72 / 13.64; 0.9 / 1.8 on the standing
+wave 12.32. ``EC`` (the projection smoother at :data:`OTHER_OMEGA`): 1.6 on every level
+made it worse (solitary wave 15.83 -> 17.80), so it keeps 1.4 (15.75; standing wave 23.25 ->
+23.08, the coarse levels at 0.9). Before (2026-12-17, ``OMEGA`` 2/3), factor 1 -> 1.4, full
+preset: dam break 2,464 particles 19.9 -> 16.1, 9,198 30.0 -> 20.1, 38,500 39.0 -> 23.6;
+standing wave 5,920 17.0 -> 13.4; tank 12,184 18.8 -> 12.7; solitary-wave flume 16,992 14.4
+-> 13.8. Any factor > 0 keeps the cycle SPD; the recursion compounds it (top eigenvalue of
+``M A`` 2.9 at 1.8 on the 3-level test problem), so the two-grid bound of 2 does not apply."""
 MAX_AGE = 16
 """Steps after which ``Model.step`` rebuilds the coarse levels (:class:`CoarseLevels`: 16
 steps cost no CG iterations where measured). Until 2026-12-22 they were also rebuilt with
@@ -215,7 +239,7 @@ class CoarseLevels(eqx.Module):
     row: Int[Array, " n"]  # level-1 row of each particle: its cell, or its cell's slot among the occupied
     prolongation: Float[Array, " n"]  # 1 on the PPE unknowns of the build, 0 elsewhere
     stencils: tuple  # per structured level except the coarsest: (rows, width^2)
-    inverse_diagonals: tuple  # Jacobi smoother of each stencil level
+    inverse_diagonals: tuple  # damped Jacobi smoother of each stencil level, OMEGA / diag
     coarse_cholesky: Float[Array, "c c"]
     active_cells: Int[Array, " a"] | None  # flat cell of each occupied-cell row (hierarchy.active)
     active_neighbours: Int[Array, "a w2"] | None  # row of each stencil entry's cell (a: unoccupied)
@@ -272,7 +296,7 @@ class CoarseLevels(eqx.Module):
         inverse_diagonals = []
         for level, st in zip(hierarchy.levels[:-1], stencils[:-1]):
             centre = st[:, level.radius * level.width + level.radius]
-            inverse_diagonals.append(jnp.where(centre > 0, 1.0 / jnp.where(centre > 0, centre, 1.0), 0.0))
+            inverse_diagonals.append(jnp.where(centre > 0, OMEGA / jnp.where(centre > 0, centre, 1.0), 0.0))
         return cls(row=row, prolongation=weight, stencils=tuple(stencils[:-1]),
                    inverse_diagonals=tuple(inverse_diagonals), coarse_cholesky=coarse_cholesky,
                    active_cells=active_cells, active_neighbours=active_neighbours,
@@ -295,9 +319,10 @@ class Multigrid(eqx.Module):
 
     hierarchy: Hierarchy
     operator: object  # the particle level's smoothing operator (pressure.PoissonOperator by default)
-    inverse_diagonal: Float[Array, " n"]  # its Jacobi smoother
+    inverse_diagonal: Float[Array, " n"]  # its damped Jacobi smoother, omega / diag
     prolongation: Float[Array, " n"]  # 1 on PPE unknowns (of both the levels' build and now), 0 elsewhere
     coarse: CoarseLevels
+    overcorrection: float = eqx.field(static=True, default=OVERCORRECTION)  # of every level's coarse correction
 
     @classmethod
     def build(cls, hierarchy: Hierarchy, operator, position: Float[Array, "n 2"], smoother=None,
@@ -313,14 +338,16 @@ class Multigrid(eqx.Module):
         with ``D M D^T`` itself makes the cycle fit the system CG solves: CG iterations
         66.7 -> 25.3 on the standing wave (dx 0.01 m, first 50 steps). The smoother stays
         a contraction: ``lambda_max(D^-1 A)`` 1.89 by power iteration there and on the dam
-        break (``omega lambda_max`` 1.26 < 2), so the cycle stays SPD.
+        break (:data:`OTHER_OMEGA` times it 1.26 < 2), so the cycle stays SPD.
         """
         smoother = jax.lax.stop_gradient(operator if smoother is None else smoother)
         if coarse is None:
             coarse = CoarseLevels.build(hierarchy, operator, position)
         prolongation = coarse.prolongation * jax.lax.stop_gradient(operator.unknown)
-        return cls(hierarchy=hierarchy, operator=smoother, inverse_diagonal=1.0 / smoother.diagonal,
-                   prolongation=prolongation, coarse=coarse)
+        laplacian = isinstance(smoother, PoissonOperator)
+        omega, overcorrection = (OMEGA, OVERCORRECTION) if laplacian else (OTHER_OMEGA, OTHER_OVERCORRECTION)
+        return cls(hierarchy=hierarchy, operator=smoother, inverse_diagonal=omega / smoother.diagonal,
+                   prolongation=prolongation, coarse=coarse, overcorrection=overcorrection)
 
     def __call__(self, r: Float[Array, " n"]) -> Float[Array, " n"]:
         h, row = self.hierarchy, self.coarse.row
@@ -333,7 +360,7 @@ class Multigrid(eqx.Module):
             return self.prolongation * materialised(e)[row]
 
         return _vcycle(self.operator, self.inverse_diagonal, restrict, prolong, r, h.sweeps,
-                       lambda rc: self._coarse(0, rc))
+                       lambda rc: self._coarse(0, rc), self.overcorrection)
 
     def _coarse(self, index: int, r: Float[Array, " c"]) -> Float[Array, " c"]:
         levels, c = self.hierarchy.levels, self.coarse
@@ -356,20 +383,20 @@ class Multigrid(eqx.Module):
             return materialised(e)[parent]
 
         return _vcycle(matvec, c.inverse_diagonals[index], restrict, prolong, r, self.hierarchy.sweeps,
-                       lambda rc: self._coarse(index + 1, rc))
+                       lambda rc: self._coarse(index + 1, rc), self.overcorrection)
 
 
-def _vcycle(matvec, inverse_diagonal, restrict, prolong, r, sweeps, coarse_solve):
+def _vcycle(matvec, inverse_diagonal, restrict, prolong, r, sweeps, coarse_solve, overcorrection):
     """``sweeps`` damped-Jacobi sweeps from zero, the over-corrected coarse correction,
     ``sweeps`` sweeps. The first sweep from zero needs no product (``A 0 = 0``): skipping
     it saved 3 % of the step at 2,464 and 8 % at 9,198 particles (dam break, full preset,
     A/B in one process, same iterations and pressure to the bit)."""
-    x = OMEGA * inverse_diagonal * r
+    x = inverse_diagonal * r  # inverse_diagonal: omega / diag, the damping folded in
     for _ in range(sweeps - 1):
-        x = x + OMEGA * inverse_diagonal * (r - matvec(x))
-    x = x + OVERCORRECTION * prolong(coarse_solve(restrict(r - matvec(x))))
+        x = x + inverse_diagonal * (r - matvec(x))
+    x = x + overcorrection * prolong(coarse_solve(restrict(r - matvec(x))))
     for _ in range(sweeps):
-        x = x + OMEGA * inverse_diagonal * (r - matvec(x))
+        x = x + inverse_diagonal * (r - matvec(x))
     return x
 
 
