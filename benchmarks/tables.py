@@ -218,14 +218,16 @@ def peak_rss() -> str:
 def cpp_reference(day: str) -> str:
     """One row per run of benchmarks/cpp_reference.py on ``day`` (``cpp_reference_DAY*.json``,
     dx 0.0035 m): each variant's fastest / median round (ms per step) and `MPS` with the
-    multigrid over the faster C++ run."""
+    multigrid over the faster C++ run; the C++ code's CG start (the last solution before the
+    clamp since 2026-12-24 evening, as mpsjax; before, the clamped pressure: JSONs without
+    ``warm_start``) and both codes' CG iterations a step."""
     import glob
 
     variants = [("c++", "MPS", None, 1), ("c++", "MPS", None, 2), ("mpsjax", "MPS", "jacobi", None),
                 ("mpsjax", "MPS", "multigrid", None), ("mpsjax", "MPS-HS-HL-ECS-GC-DS", "multigrid", None)]
-    lines = ["| run | time | mpsjax commit | C++ 1 thread | C++ 2 threads | `MPS` Jacobi | `MPS` multigrid "
-             "| default preset | `MPS` multigrid over the faster C++ run (fastest / median) |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| run | time | mpsjax commit | C++ CG start | CG C++ / `MPS` multigrid | C++ 1 thread | C++ 2 threads "
+             "| `MPS` Jacobi | `MPS` multigrid | default preset | `MPS` multigrid over the faster C++ run (fastest / median) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for path in sorted(glob.glob(os.path.join(RESULTS, f"cpp_reference_{day}*.json"))):
         with open(path) as f:
             size = next(r for r in json.load(f)["sizes"] if r["dx"] == 0.0035)
@@ -240,8 +242,10 @@ def cpp_reference(day: str) -> str:
         mg = by[("mpsjax", "MPS", "multigrid", None)]
         ratio_fastest = min(r["ms_per_step"] for r in cpp) / mg["ms_per_step"]
         ratio_median = min(r["ms_per_step_median"] for r in cpp) / mg["ms_per_step_median"]
+        start = cpp[1].get("warm_start", "clamped")
+        iterations = f"{cpp[1]['cg_iterations_mean']:.1f} / {mg['cg_iterations_mean']:.1f}"
         lines.append(f"| `{os.path.basename(path)}` | {size.get('time', '?')} | {size.get('mpsjax_commit', '?')} | "
-                     + " | ".join(cells) + f" | **{ratio_fastest:.2f}** / {ratio_median:.2f} |")
+                     f"{start} | {iterations} | " + " | ".join(cells) + f" | **{ratio_fastest:.2f}** / {ratio_median:.2f} |")
     lines.append("")
     lines.append("(ms per step, fastest / median of the rounds taken in turn; dam break dx 0.0035 m, 6,930 "
                  "particles, 200 steps; `python benchmarks/cpp_reference.py --dx 0.0035 --steps 200 --rounds 5`)")

@@ -87,9 +87,9 @@ def preconditioned_cg(matvec, b, x0, precondition, tol: float, maxiter: int):
     Written with ``lax.while_loop`` so that the iteration count and the residual are
     returned (``jax.scipy.sparse.linalg.cg`` returns neither). The inner products are
     sums of products, not ``jnp.vdot``: XLA's CPU dot kernel cost ~11 us each on 6,930
-    values (three an iteration, 5 % of it, dam break 2026-12-24), where a sum fuses into
-    the loop that makes its operands; ``r . r`` is carried, so the loop's test reads it.
-    """
+    values (three an iteration), where a sum fuses into the loop that makes its operands;
+    ``r . r`` is carried, so the loop's test reads it. The dam break's ``MPS`` step ran
+    1.10x / 1.20x faster (fastest / median, ``ab_step.py``, 2026-12-24)."""
     b_norm = jnp.sqrt(_dot(b, b))
     tiny = jnp.finfo(b.dtype).tiny
     threshold = tol * jnp.maximum(b_norm, tiny)
