@@ -322,7 +322,7 @@ class Multigrid(eqx.Module):
     inverse_diagonal: Float[Array, " n"]  # its damped Jacobi smoother, omega / diag
     prolongation: Float[Array, " n"]  # 1 on PPE unknowns (of both the levels' build and now), 0 elsewhere
     coarse: CoarseLevels
-    overcorrection: float = eqx.field(static=True, default=OVERCORRECTION)  # of every level's coarse correction
+    overcorrection: float = eqx.field(static=True)  # of every level's coarse correction (set by build)
 
     @classmethod
     def build(cls, hierarchy: Hierarchy, operator, position: Float[Array, "n 2"], smoother=None,

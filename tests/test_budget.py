@@ -97,7 +97,7 @@ def test_budget_is_off_by_default(tmp_h5):
         result.budget()
 
 
-@pytest.mark.slow  # CI budget: see README *Tests*
+@pytest.mark.slow  # CI budget: see docs/development.md
 def test_the_piston_does_work_only_while_it_moves(tmp_h5):
     # solitary-wave piston (dx = 0.02 m, 1.6 m flume) run past the end of its stroke
     scene = scenes.build("solitary-wave", dx=0.02, length=1.6)

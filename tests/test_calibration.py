@@ -9,7 +9,7 @@ import pytest
 from mpsjax import Config, ConfigError, Params, calibrate, scenes
 
 
-@pytest.mark.slow  # CI budget: see README *Tests*
+@pytest.mark.slow  # CI budget: see docs/development.md
 def test_calibration_reduces_the_loss_and_writes_the_result(tmp_path):
     out = tmp_path / "cal.json"
     r = subprocess.run([sys.executable, "-m", "mpsjax.cli", "calibrate", "standing-wave", "--dx", "0.05",
@@ -36,7 +36,7 @@ def test_unknown_parameter_is_a_clear_error():
         calibrate(scene, Config(dt=1.25e-3), ("ds_strenght",), horizon=0.01, iters=1)
 
 
-@pytest.mark.slow  # CI budget: see README *Tests* (28-48 s in CI's slow spell of 2026-12-24)
+@pytest.mark.slow  # CI budget: see docs/development.md (28-48 s in CI's slow spell of 2026-12-24)
 def test_a_user_loss_is_minimised():
     """Any traceable ``loss(trajectory)``: here the kinetic energy after 20 steps of a
     hydrostatic tank (dx 0.04 m) settling from a 0.1 l0 perturbation, against the
@@ -65,7 +65,7 @@ def test_a_loss_of_another_scene_or_none_is_a_clear_error():
         calibrate(scenes.build("hydrostatic", dx=0.04), Config(dt=2e-3), ("viscosity",), horizon=0.01, iters=1)
 
 
-@pytest.mark.slow  # CI budget: see README *Tests* (47-52 s in CI's slow spell of 2026-12-24)
+@pytest.mark.slow  # CI budget: see docs/development.md (47-52 s in CI's slow spell of 2026-12-24)
 def test_an_ensemble_loss_is_the_mean_of_its_members():
     """``members = 2``: the loss and its gradient are the means over the two perturbed
     starts of :func:`mpsjax.rollouts.perturbed_states` (same seed), each computed here

@@ -43,7 +43,7 @@ def test_bad_option_is_a_clear_error(tmp_path):
     assert "re_lap" in r.stderr
 
 
-@pytest.mark.slow  # CI budget: see README *Tests*
+@pytest.mark.slow  # CI budget: see docs/development.md
 def test_boolean_and_string_solver_options_reach_the_config(tmp_path):
     import h5py
 
@@ -126,7 +126,7 @@ def test_impossible_resolution_is_one_line(args, words, tmp_path):
     _one_line_error(mpsjax("run", *args, "--out", str(tmp_path / "x.h5")), *words)
 
 
-@pytest.mark.slow  # CI budget: see README *Tests* (28-48 s in CI's slow spell of 2026-12-24)
+@pytest.mark.slow  # CI budget: see docs/development.md (28-48 s in CI's slow spell of 2026-12-24)
 def test_ensemble_writes_a_run_file_per_member_and_the_summary(tmp_path):
     """2 DS strengths x 2 amplitudes (a scene option: two groups of two): four ordinary run
     files, each with its own values, that ``mpsjax report`` reads, and ensemble.json."""

@@ -118,7 +118,7 @@ def test_coarse_levels_of_an_earlier_operator_keep_the_cycle_spd_on_todays_unkno
     np.testing.assert_allclose(np.asarray(x), np.linalg.solve(dense(op_now, n), np.asarray(b)), rtol=1e-8, atol=1e-12)
 
 
-@pytest.mark.slow  # CI budget: see README *Tests* (28-48 s in CI's slow spell of 2026-12-24)
+@pytest.mark.slow  # CI budget: see docs/development.md (28-48 s in CI's slow spell of 2026-12-24)
 def test_kept_coarse_levels_give_the_step_its_answer_and_are_rebuilt_every_max_age_steps():
     """40 steps of the standing wave (2,534 particles, multigrid) carrying the coarse levels
     (``initial_state``'s default) against rebuilding them every step: the same CG counts to
@@ -192,7 +192,7 @@ def test_step_pressure_equals_jacobi_with_fewer_iterations():
     assert it_m * 3 < it_j
 
 
-@pytest.mark.slow  # CI budget: see README *Tests*
+@pytest.mark.slow  # CI budget: see docs/development.md
 def test_gradient_is_the_same_with_either_preconditioner():
     scene = scenes.build("standing-wave", dx=0.05)
     grads = {}
@@ -209,7 +209,7 @@ def test_gradient_is_the_same_with_either_preconditioner():
                                                                         rel=1e-6), name
 
 
-@pytest.mark.slow  # CI budget: see README *Tests* (47-52 s in CI's slow spell of 2026-12-24)
+@pytest.mark.slow  # CI budget: see docs/development.md (47-52 s in CI's slow spell of 2026-12-24)
 def test_gradient_through_kept_coarse_levels_is_the_same():
     """A Rollout that carries the coarse levels (``keep_coarse_levels=True``) differentiates
     as one that rebuilds them every step: they carry no gradient (built from the operator

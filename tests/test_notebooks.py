@@ -47,7 +47,7 @@ IN_CI = {"quickstart.ipynb", "schemes.ipynb"}
 
 
 @pytest.mark.parametrize("path", [
-    p if os.path.basename(p) in IN_CI else pytest.param(p, marks=pytest.mark.slow)  # CI budget: README *Tests*
+    p if os.path.basename(p) in IN_CI else pytest.param(p, marks=pytest.mark.slow)  # CI budget: docs/development.md
     for p in NOTEBOOKS], ids=os.path.basename)
 def test_notebook_executes(path, tmp_path, monkeypatch):
     import nbclient  # test dependencies (pyproject [test]): missing means a broken install, not a skip

@@ -60,7 +60,7 @@ def test_gradient_matches_central_differences(loss_and_grad):
         assert ad == pytest.approx(float(fd), rel=1e-4), name
 
 
-@pytest.mark.slow  # CI budget: see README *Tests*
+@pytest.mark.slow  # CI budget: see docs/development.md
 def test_checkpointing_does_not_change_the_gradient(scene, config, loss_and_grad):
     _, grad = loss_and_grad
     reference = grad(Params())
@@ -73,7 +73,7 @@ def test_checkpointing_does_not_change_the_gradient(scene, config, loss_and_grad
             assert float(getattr(g, name)) == pytest.approx(float(getattr(reference, name)), rel=1e-9)
 
 
-@pytest.mark.slow  # CI budget: see README *Tests*
+@pytest.mark.slow  # CI budget: see docs/development.md
 def test_padded_neighbour_slots_give_finite_gradients(scene, config):
     # three times the needed slots: most rows end in padding (index n, r = 0)
     roll = Rollout.build(scene, config, 10, capacity=3 * Rollout.build(scene, config, 1).neighbours.idx.shape[1])
@@ -97,7 +97,7 @@ def test_overflow_is_reported_not_ignored(scene, config):
         trajectory.check()
 
 
-@pytest.mark.slow  # CI budget: see README *Tests*
+@pytest.mark.slow  # CI budget: see docs/development.md
 def test_vmapped_ensemble_equals_members_run_alone(scene, config):
     roll = Rollout.build(scene, config, 40)
     members = [Params(ds_strength=s) for s in (0.2, 0.5, 1.0)]
@@ -135,7 +135,7 @@ print(json.dumps(out))
 """
 
 
-@pytest.mark.slow  # CI budget: see README *Tests* (47-52 s in CI's slow spell of 2026-12-24)
+@pytest.mark.slow  # CI budget: see docs/development.md (47-52 s in CI's slow spell of 2026-12-24)
 def test_sharded_ensemble_on_two_devices_equals_the_members_run_alone(tmp_path):
     """4 members on 2 forced CPU devices (``--xla_force_host_platform_device_count=2``, a
     fresh process: the device count is fixed at JAX's start): each device runs its two

@@ -60,7 +60,7 @@ def short_run(tmp_path_factory):
     return report.report(path)
 
 
-@pytest.mark.slow  # CI budget: see README *Tests*
+@pytest.mark.slow  # CI budget: see docs/development.md
 def test_crest_height_near_the_target(short_run):
     # target H/h = 0.3 (first-order Goring generation, so a few % low at H/h = 0.3);
     # band 15 % (issue 4). Measured: 0.267 (1 m), 0.292 (2 m).
@@ -69,7 +69,7 @@ def test_crest_height_near_the_target(short_run):
         assert a == pytest.approx(0.3, rel=0.15)
 
 
-@pytest.mark.slow  # CI budget: see README *Tests*
+@pytest.mark.slow  # CI budget: see docs/development.md
 def test_crest_travels_at_the_solitary_wave_celerity(short_run):
     # c = sqrt(g (h + H)) = 1.129 m/s for H/h = 0.3 (docs/benchmarks.md section 2.2); band 5 % (issue 4);
     # measured 1.116 m/s (crest times: centroid of the top half of each peak)

@@ -33,7 +33,7 @@ def result(tmp_path_factory):
         return json.load(f), out
 
 
-@pytest.mark.slow  # CI budget: see README *Tests*
+@pytest.mark.slow  # CI budget: see docs/development.md
 def test_json_has_the_issue_keys_with_consistent_values(result):
     data, _ = result
     assert {"machine", "device", "runs"} <= set(data)
@@ -62,7 +62,7 @@ def test_json_has_the_issue_keys_with_consistent_values(result):
     assert 0.5 < run["energy_retention_profile"] < 1.1
 
 
-@pytest.mark.slow  # CI budget: see README *Tests*
+@pytest.mark.slow  # CI budget: see docs/development.md
 def test_pareto_plot_is_written(result):
     _, out = result
     png = os.path.splitext(out)[0] + ".png"
@@ -70,7 +70,7 @@ def test_pareto_plot_is_written(result):
         assert f.read(8) == b"\x89PNG\r\n\x1a\n"
 
 
-@pytest.mark.slow  # CI budget: see README *Tests*
+@pytest.mark.slow  # CI budget: see docs/development.md
 def test_from_files_cuts_accuracy_keeps_speed_and_merges(result, tmp_path):
     from mpsjax import report
 

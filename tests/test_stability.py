@@ -96,7 +96,7 @@ def test_custom_wall_less_blob_falls_on_the_discrete_parabola():
                                        abs=1e-12)
 
 
-@pytest.mark.slow  # CI budget: see README *Tests* (28-48 s in CI's slow spell of 2026-12-24)
+@pytest.mark.slow  # CI budget: see docs/development.md (28-48 s in CI's slow spell of 2026-12-24)
 def test_perturbed_hydrostatic_tank_settles():
     """Three tanks perturbed by 0.05 dx (seeds 0-2) settle. One seed is not a measurement:
     the perturbed flow is chaotic, and a change of the rounding alone (the order of the
