@@ -1,6 +1,6 @@
 """Every scheme combination traces, compiles and runs (issue: all 64 combinations).
 
-Marked slow (``pytest -m slow``; CI budget, README *Tests*): all 64 on a tank at rest (the
+Marked slow (``pytest -m slow``; CI budget, docs/development.md): all 64 on a tank at rest (the
 7 seed presets among them) and the switches outside the 64. In CI the 7 presets run in
 ``notebooks/schemes.ipynb`` (standing wave, each to completion with finite energy, the GC
 presets near the theory). Compile time dominates on CPU (about 3-5 s per combination on
