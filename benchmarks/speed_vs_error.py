@@ -27,12 +27,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import sys
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
+from common import cpu_counters, machine_info, steal_fraction  # noqa: E402,F401  (re-exported: older scripts import them from here)
 from standing_wave import PRESETS, run_preset  # noqa: E402  (reuse: one run = one CLI process)
 
 PERIOD = 0.8018  # s, mode 2 in the 1 m x 0.5 m tank (scene info "period")
@@ -58,45 +58,6 @@ of benchmarks/standing_wave.py (171 ms per step, multigrid, a slow day):
   dx 0.005 : 21,760 particles, 20,000 steps, about 4 h per preset    ->  ~1 day (hence optional)
 default matrix: about 3.5 h (1.5 h on a fast day). A quick look: --dx 0.05 --presets MPS-HS-HL-ECS-GC-DS --t-end 0.3
 """
-
-
-def cpu_counters(stat: str = "/proc/stat") -> tuple[int, int] | None:
-    """``(steal, total)`` CPU time of all cores since boot, in jiffies, from the first line
-    of ``/proc/stat`` (``None`` where there is no such file)."""
-    try:
-        with open(stat) as f:
-            fields = [int(v) for v in f.readline().split()[1:9]]  # user .. steal (guest is inside user)
-    except (OSError, ValueError):
-        return None
-    return (fields[7] if len(fields) == 8 else 0), sum(fields)
-
-
-def steal_fraction(start: tuple[int, int] | None, end: tuple[int, int] | None = None) -> float | None:
-    """Share of the CPU time from ``start`` to ``end`` (default: now), both
-    ``cpu_counters()``, that the hypervisor gave to
-    other guests ("steal"). On the shared 2-core VM it was 18 % (888 of 4,934 jiffies)
-    during a dam-break run that took 1.5-1.9x its time of the same morning (2026-12-17), and
-    near 0 when idle: a speed measured with a large steal is a slow spell, not the code."""
-    end = cpu_counters() if end is None else end
-    if start is None or end is None or end[1] <= start[1]:
-        return None
-    return (end[0] - start[0]) / (end[1] - start[1])
-
-
-def machine_info() -> tuple[dict, str]:
-    import jax
-
-    cpu = platform.processor()
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next((ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")), cpu)
-    except OSError:
-        pass
-    dev = jax.devices()[0]
-    machine = {"platform": platform.platform(), "cpu": cpu, "cpus": os.cpu_count(),
-               "python": platform.python_version(), "jax": jax.__version__}
-    kind = str(getattr(dev, "device_kind", "") or "")
-    return machine, dev.platform if kind in ("", dev.platform) else f"{dev.platform} ({kind})"
 
 
 def measure(preset: str, dx: float, t_end: float, path: str, dt: float | None = None,

@@ -18,6 +18,7 @@ DEFAULT_SCHEMES = "MPS-HS-HL-ECS-GC-DS"
 
 def _solver_options(parser: argparse.ArgumentParser) -> None:
     from .config import DS_FORMS, GRADIENTS, Config, Params
+    from .kernels import KERNELS
 
     c = Config()
     g = parser.add_argument_group("solver")
@@ -25,6 +26,8 @@ def _solver_options(parser: argparse.ArgumentParser) -> None:
                    help=f"preset name (EC: the energy-conserving projection), comma list of HS,HL,ECS,GC,DS,WEND, "
                         f"'all' or 'none' (default {DEFAULT_SCHEMES})")
     g.add_argument("--hl-form", default="normalised", choices=["normalised", "published"])
+    g.add_argument("--kernel", default=None, choices=list(KERNELS),
+                   help="weight function (default: the preset's; WEND in --schemes is 'wendland', Wendland C2)")
     g.add_argument("--gradient", default=None, choices=list(GRADIENTS), help="(default: the preset's; pmin)")
     g.add_argument("--ds-form", default=None, choices=list(DS_FORMS),
                    help="DS applied as a displacement ('position', default) or as a velocity kick ('velocity')")
@@ -86,7 +89,7 @@ def build_config(args, scene, solver_precision: bool = False):
     solves the adjoint system at the forward tolerance (docs/numerics.md section 4)."""
     from .config import Config, Params, Schemes
 
-    given = dict(gradient=args.gradient, ds_form=args.ds_form,  # only the switches given override the preset
+    given = dict(gradient=args.gradient, ds_form=args.ds_form, kernel=args.kernel,  # only the switches given override the preset
                  shifting=args.shifting or None, mixed_source=args.mixed_source or None,
                  collision=False if args.no_collision else None, clamp_negative=False if args.no_clamp else None)
     schemes = Schemes.parse(args.schemes, hl_form=args.hl_form, **{k: v for k, v in given.items() if v is not None})

@@ -52,6 +52,8 @@ PPE_OPERATORS = ("laplacian", "projection")
 DS_FORMS = ("position", "velocity")
 
 SCHEME_FLAGS = {"HS": "hs", "HL": "hl", "ECS": "ecs", "GC": "gc", "DS": "ds"}
+KERNEL_NAMES = {"wendland": "WEND", "wendland4": "WEND4", "wendland6": "WEND6"}
+"""The name of each Wendland kernel in a preset (``MPS-HS-HL-ECS-GC-DS-WEND6``)."""
 
 PRESETS: dict[str, tuple[str, ...]] = {
     "MPS": (),
@@ -87,7 +89,9 @@ class Schemes:
         ecs: error-compensating source with dynamic coefficients (Khayyer & Gotoh 2011).
         gc: gradient correction matrix (Khayyer & Gotoh 2011).
         ds: dynamic stabilisation (Tsuruta, Khayyer & Gotoh 2013).
-        kernel: ``"standard"`` (``re/r - 1``) or ``"wendland"`` (C2, the seed's eq. 2).
+        kernel: ``"standard"`` (``re/r - 1``), ``"wendland"`` (C2, the seed's eq. 2),
+            ``"wendland4"`` or ``"wendland6"`` (C4, C6: :mod:`mpsjax.kernels`); the preset
+            names them ``WEND``, ``WEND4``, ``WEND6``.
         gradient: ``"pmin"`` (Koshizuka et al. 1998), ``"midpoint"`` (antisymmetric pair
             numerator ``p_i + p_j``, Oochi 2010, which conserves linear momentum; called
             ``"cmps"`` before 2026-12-20, a name old run files still carry; the
@@ -159,8 +163,8 @@ class Schemes:
         if self.ppe == "projection":
             return "EC"
         parts = ["MPS"] + [name for name, flag in SCHEME_FLAGS.items() if getattr(self, flag)]
-        if self.kernel == "wendland":
-            parts.append("WEND")
+        if self.kernel != "standard":
+            parts.append(KERNEL_NAMES[self.kernel])
         return "-".join(parts)
 
     @property
@@ -205,13 +209,15 @@ class Schemes:
             names = PRESETS[text.upper()]
         else:
             names = tuple(part.strip().upper() for part in text.split(",") if part.strip())
-        known = set(SCHEME_FLAGS) | {"WEND"}
+        known = set(SCHEME_FLAGS) | set(KERNEL_NAMES.values())
         unknown = [n for n in names if n not in known]
         _check(not unknown, "schemes",
                f"unknown scheme(s) {unknown}; use a preset {list(PRESETS)}, 'all', 'none' "
                f"or a comma list of {sorted(known)}")
         kwargs: dict[str, Any] = {flag: name in names for name, flag in SCHEME_FLAGS.items()}
-        kwargs["kernel"] = "wendland" if "WEND" in names else "standard"
+        kernel = [k for k, name in KERNEL_NAMES.items() if name in names]
+        _check(len(kernel) <= 1, "schemes", f"names more than one kernel: {[KERNEL_NAMES[k] for k in kernel]}")
+        kwargs["kernel"] = kernel[0] if kernel else "standard"
         kwargs.update(overrides)
         return cls(**kwargs)
 

@@ -302,10 +302,12 @@ def standing_wave(data: dict[str, Any]) -> dict[str, Any]:
     out["wave_energy_initial"] = ew_initial
     out["energy_retention"] = float(ew[last].mean() / ew_initial) if last.any() else None
     # settling-proof energy from the frames' surface profile
-    from .scene import gauge_normalisation
+    from .scene import column_spacing, gauge_normalisation, tank_lattice
 
-    xs = (np.arange(int(round(L / l0))) + 0.5) * l0  # the fluid lattice columns
-    norm = gauge_normalisation(xs, xs, l0)
+    xs = (np.arange(int(round(L / l0))) + 0.5) * l0  # the profile's sample points (the square lattice's columns)
+    lat = tank_lattice(attrs["scene_options"].get("lattice", "square"), L, l0)
+    columns = np.unique(np.round(data["frames/position"][0][fluid, 0] / l0, 6)) * l0
+    norm = gauge_normalisation(columns, xs, l0, column_spacing(lat, l0))
     y_grid = np.arange(d - 2 * a - 4 * l0, d + 2 * a + 4 * l0, 0.5 * l0)
     ft = data["frames/time"]
     profiles = np.array([surface_profile(P, fluid, l0, xs, y_grid, norm) for P in data["frames/position"]])

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from .kernels import HEX_SPACING, LATTICES, Lattice
 from .operators import DUMMY, FLUID, KIND_CODES, MOVING_WALL, WALL
 
 
@@ -80,6 +81,8 @@ class Scene:
             flagged in ``moving``, or ``None`` (no moving walls).
         moving: ``(n,)`` bool, the particles that follow ``motion`` (moving walls and
             the dummies behind them); ``None`` without a motion.
+        lattice: the start lattice (:class:`mpsjax.kernels.Lattice`, square by default):
+            the reference values ``n0``, ``lambda`` ... are its lattice sums.
     """
 
     name: str
@@ -99,6 +102,7 @@ class Scene:
     info: dict[str, Any] = dataclasses.field(default_factory=dict)
     motion: Any = None
     moving: np.ndarray | None = None
+    lattice: Lattice = Lattice()
 
     def __post_init__(self):
         self.position = np.asarray(self.position, float)
@@ -201,20 +205,71 @@ class Scene:
               quantity: str = "elevation") -> Gauge:
         """A :class:`Gauge` at ``x`` normalised by the initial fluid columns."""
         fluid_x = self.position[self.kind == FLUID, 0]
-        columns = np.unique(np.round(fluid_x / self.l0 * 2) / 2) * self.l0
-        norm = float(gauge_normalisation(columns, x, self.l0))
+        columns = np.unique(np.round(fluid_x / self.l0, 6)) * self.l0
+        norm = float(gauge_normalisation(columns, x, self.l0, column_spacing(self.lattice, self.l0)))
         if norm <= 0:
             raise ValueError(f"gauge at x={x} has no fluid column within reach")
         return Gauge(x=float(x), y_lo=float(y_lo), y_hi=float(y_hi), reference=float(reference),
                      quantity=quantity, normalisation=norm)
 
 
-def gauge_normalisation(columns: np.ndarray, x, l0: float) -> np.ndarray:
-    """``N_x = sum_c l0 W(x_c - x)`` over fluid column positions ``x_c`` (see :class:`Gauge`)."""
+def gauge_normalisation(columns: np.ndarray, x, l0: float, spacing: float | None = None) -> np.ndarray:
+    """``N_x = sum_c s W(x_c - x)`` over fluid column positions ``x_c`` (see :class:`Gauge`).
+
+    ``s`` (default ``l0``) is the spacing of the columns, ``l0^2`` over the spacing of the
+    particles along one: ``l0`` on the square lattice, half the row spacing ``a`` on the
+    triangular one (columns ``a/2`` apart, each holding every other row)."""
     from .kernels import smoothing_kernel_1d
 
     x = np.asarray(x, float)
-    return np.sum(l0 * np.asarray(smoothing_kernel_1d(columns[None, :] - x.reshape(-1, 1), 1.2 * l0)), axis=1).reshape(x.shape)
+    s = l0 if spacing is None else spacing
+    return np.sum(s * np.asarray(smoothing_kernel_1d(columns[None, :] - x.reshape(-1, 1), 1.2 * l0)), axis=1).reshape(x.shape)
+
+
+def column_spacing(lat: Lattice, l0: float) -> float:
+    """Distance between neighbouring particle columns of a tank-aligned lattice (m)."""
+    return l0 if lat.kind == "square" else 0.5 * lat.basis(l0)[0, 0]
+
+
+def tank_lattice(kind: str, width: float, l0: float) -> Lattice:
+    """The start lattice of a tank ``width`` wide: square, or triangular with a whole number
+    of columns (the nearest to ``width / (HEX_SPACING l0)``), stretched to fit."""
+    if kind not in LATTICES:
+        raise ValueError(f"invalid lattice: must be one of {LATTICES}, got {kind!r}")
+    if kind == "square":
+        return Lattice()
+    columns = max(1, round(width / (HEX_SPACING * l0)))
+    return Lattice("hex", stretch=width / (columns * HEX_SPACING * l0))
+
+
+def row_spacing(lat: Lattice, l0: float) -> float:
+    """Vertical distance between particle rows of the lattice (m)."""
+    return float(lat.basis(l0)[1, 1])
+
+
+def lattice_points(lat: Lattice, x0: float, x1: float, y0: float, y1: float, l0: float) -> np.ndarray:
+    """Points of the tank-aligned lattice with centres in ``[x0, x1) x [y0, y1)``.
+
+    Square: :func:`lattice` (cell centres from ``(x0, y0)``). Triangular: rows at
+    ``y = (j + 1/2) h`` and ``x = (i + 1/4 + (j mod 2)/2) a`` (``a`` the row spacing, ``h``
+    the row distance, ``j`` and ``i`` any integers): a wall at ``x = 0`` is a quarter and
+    three quarters of ``a`` from the first particle of alternate rows, a floor at ``y = 0``
+    half a row below the first; walls, floor and corners are the same lattice continued."""
+    if lat.kind == "square":
+        return lattice(x0, x1, y0, y1, l0)
+    a, h = lat.basis(l0)[0, 0], row_spacing(lat, l0)
+    rows = np.arange(math.floor(y0 / h) - 1, math.ceil(y1 / h) + 1)
+    pts = []
+    for j in rows:
+        y = (j + 0.5) * h
+        if not y0 <= y < y1:
+            continue
+        shift = 0.25 + 0.5 * (j % 2)
+        i = np.arange(math.floor(x0 / a) - 1, math.ceil(x1 / a) + 1)
+        x = (i + shift) * a
+        x = x[(x >= x0) & (x < x1)]
+        pts.append(np.stack([x, np.full_like(x, y)], axis=1))
+    return np.concatenate(pts) if pts else np.zeros((0, 2))
 
 
 def lattice(x0: float, x1: float, y0: float, y1: float, l0: float) -> np.ndarray:
@@ -235,19 +290,23 @@ def tank(
     wall_layers: int = 2,
     dummy_layers: int = 2,
     headroom: float | None = None,
+    lattice: Lattice = Lattice(),
 ) -> tuple[np.ndarray, np.ndarray, tuple[float, float], tuple[float, float]]:
     """An open-topped tank ``[0, width] x [0, wall_height]`` around given fluid particles.
 
     The inner wall surfaces are at ``x = 0``, ``x = width`` and ``y = 0``; wall particle
     centres sit ``l0/2, 3 l0/2, ...`` behind them. The first ``wall_layers`` layers are
     wall particles (in the PPE), the next ``dummy_layers`` are dummies (in the PND
-    only); together they must fill the largest radius (4 layers for 3.1 l0).
+    only); together they must fill the largest radius (4 layers for 3.1 l0). On the
+    triangular ``lattice`` (:func:`lattice_points`) the walls are the same lattice
+    continued, a particle a wall one when it lies less than ``wall_layers l0`` behind the
+    surface, and the fluid must be on that lattice too.
 
     Returns ``(position, kind, domain_lo, domain_hi)``.
     """
     layers = wall_layers + dummy_layers
     outer = layers * l0
-    pts = lattice(-outer, width + outer, -outer, wall_height, l0)
+    pts = lattice_points(lattice, -outer, width + outer, -outer, wall_height, l0)
     x, y = pts[:, 0], pts[:, 1]
     inside = (x > 0) & (x < width) & (y > 0)
     pts = pts[~inside]

@@ -105,6 +105,7 @@ class Model:
     motion: object = None  # mpsjax.motion object of the moving walls, or None
     coarse_grids: multigrid.Hierarchy | None = None  # grids of the multigrid preconditioner, if used
     packed: tuple[int, int] | None = None  # slots of the packed pair lists; None: from the list's capacity
+    lattice: kernels.Lattice = kernels.Lattice()  # the scene's start lattice (reference values, slot counts)
 
     @classmethod
     def build(cls, scene: Scene, config: Config) -> "Model":
@@ -119,9 +120,9 @@ class Model:
         return cls(
             config=config, l0=l0, rho=scene.rho, g=scene.g,
             domain_lo=tuple(scene.domain_lo), domain_hi=tuple(scene.domain_hi), search=search,
-            ref_pnd=kernels.lattice_reference(s.kernel, re_pnd, l0),
-            ref_grad=kernels.lattice_reference(s.kernel, re_grad, l0),
-            ref_lap=kernels.lattice_reference(s.kernel, re_lap, l0),
+            ref_pnd=kernels.lattice_reference(s.kernel, re_pnd, l0, scene.lattice),
+            ref_grad=kernels.lattice_reference(s.kernel, re_grad, l0, scene.lattice),
+            ref_lap=kernels.lattice_reference(s.kernel, re_lap, l0, scene.lattice), lattice=scene.lattice,
             gauges=tuple(scene.gauges), probes=tuple(scene.pressure_probes), motion=scene.motion,
             coarse_grids=multigrid.Hierarchy.build(scene.domain_lo, scene.domain_hi, l0, search.radius,
                                                    particles=int(np.sum(scene.kind != DUMMY)))
@@ -184,7 +185,7 @@ class Model:
     def lattice_capacity(self) -> int:
         """The neighbour slots a square lattice gets: its count within the cutoff times
         ``capacity_multiplier`` (36 x 1.25 = 45 with the default radii)."""
-        full = kernels.lattice_distances(self.search.cutoff, self.l0).size
+        full = kernels.lattice_distances(self.search.cutoff, self.l0, self.lattice).size
         return int(math.ceil(self.config.capacity_multiplier * full))
 
     def packed_slots(self, capacity: int) -> tuple[int, int]:
@@ -208,11 +209,11 @@ class Model:
         if self.packed is not None:
             return self.packed
         c, l0 = self.config, self.l0
-        full = kernels.lattice_distances(self.search.cutoff, l0).size
+        full = kernels.lattice_distances(self.search.cutoff, l0, self.lattice).size
         spare = max(capacity - full, 0)
 
         def slots(radius: float) -> int:
-            count = kernels.lattice_distances(radius, l0).size
+            count = kernels.lattice_distances(radius, l0, self.lattice).size
             return min(capacity, int(math.ceil(count + spare * math.sqrt(count / full))))
 
         return slots(max(c.re_pnd, c.re_grad) * l0), slots(c.re_lap * l0)

@@ -30,6 +30,7 @@ def test_negative_parameter_names_the_field():
 @pytest.mark.parametrize("text,label", [
     ("none", "MPS"), ("all", "MPS-HS-HL-ECS-GC-DS-WEND"), ("MPS-HS-HL", "MPS-HS-HL"),
     ("HS,ECS,WEND", "MPS-HS-ECS-WEND"), ("mps-hs-hl-ecs-gc-ds", "MPS-HS-HL-ECS-GC-DS"),
+    ("HS,WEND6", "MPS-HS-WEND6"), ("HS,HL,WEND4", "MPS-HS-HL-WEND4"),
 ])
 def test_schemes_parse(text, label):
     assert Schemes.parse(text).label == label
@@ -86,3 +87,12 @@ def test_projection_requires_its_adjoint_gradient():
     with pytest.raises(ConfigError) as err:
         Schemes(hs=True, ppe="projection", gradient="variational", gc=True)
     assert err.value.field == "schemes.gc"
+
+
+def test_scheme_list_with_two_kernels_is_rejected():
+    with pytest.raises(ConfigError, match="more than one kernel"):
+        Schemes.parse("HS,WEND,WEND6")
+
+
+def test_ec_with_another_kernel_says_so_in_its_label():
+    assert Schemes.parse("EC", kernel="wendland6").label == "EC [kernel=wendland6]"

@@ -1,5 +1,6 @@
 """Hydrostatic tank (docs/benchmarks.md section 4), coarse, 2 s."""
 
+import numpy as np
 import pytest
 
 from mpsjax import Config, Schemes, report, scenes, simulate
@@ -38,3 +39,19 @@ def test_kinetic_energy_stays_small(metrics):
 def test_pressure_solve_converges_every_step(metrics):
     assert metrics["cg_residual_max"] <= 1e-8
     assert metrics["steps"] == 1000
+
+
+@pytest.mark.parametrize("kernel", ["wendland", "wendland6"])
+def test_hex_tank_starts_at_the_reference_number_density(kernel):
+    # the walls and the floor are the lattice continued, so every fluid particle whose
+    # kernel support stays below the free surface sees exactly the lattice's n0 (round-off)
+    from mpsjax import kernels
+
+    scene = scenes.build("hydrostatic", dx=0.02, lattice="hex")
+    re = 2.1 * scene.l0
+    p = scene.position
+    d = np.linalg.norm(p[:, None] - p[None], axis=-1)
+    w = np.where((d > 0) & (d < re), np.asarray(kernels.weight(kernel, np.where(d > 0, d, re), re)), 0.0).sum(1)
+    n0 = kernels.lattice_reference(kernel, re, scene.l0, scene.lattice).n0
+    deep = (scene.kind == 0) & (p[:, 1] < scene.info["surface_height"] - re)
+    np.testing.assert_allclose(w[deep] / n0, 1.0, atol=1e-12)

@@ -104,3 +104,32 @@ def test_report_until_one_period_sees_nothing_after_it(run_file):
     assert cut["rms_error_3T"] == pytest.approx(rms, rel=1e-12)  # the first period's error, not the run's
     with pytest.raises(ValueError, match="no frame"):
         report.report(run_file, until=-1.0)
+
+
+def test_hex_lattice_keeps_the_particle_volume_and_the_initial_surface():
+    # the triangular start lattice (area dx^2 per particle): the still level N dx^2 / L within
+    # l0/4 of the depth (the bound on the initial surface), and the gauges read the
+    # initial surface (rows 0.93 dx apart: quantised to half a row, as on the square lattice)
+    hexagonal = scenes.build("standing-wave", dx=0.01, lattice="hex")
+    assert hexagonal.lattice.kind == "hex"
+    assert hexagonal.info["still_level"] == pytest.approx(0.5, abs=0.25 * hexagonal.l0)
+    from mpsjax.report import surface_profile
+
+    fluid = hexagonal.kind == 0
+    g = hexagonal.gauges
+    xs = np.array([gg.x for gg in g])
+    y = np.arange(g[0].y_lo, g[0].y_hi, 0.005)
+    eta = surface_profile(hexagonal.position, fluid, hexagonal.l0, xs, y,
+                          np.array([gg.normalisation for gg in g])) - g[0].reference
+    np.testing.assert_allclose(eta, [-0.05, 0.05], atol=0.5 * 0.93 * hexagonal.l0 + 0.001)
+
+
+def test_hex_still_potential_is_that_of_full_hex_rows():
+    # 93 columns at dx 0.01 over L = 1 (1 / (1.0746 dx) = 93.06), rows h = dx^2 / (L/94) apart
+    scene = scenes.build("standing-wave", dx=0.01, lattice="hex")
+    h = 0.01**2 / (1.0 / 93)
+    assert round(1.0 / (1.0746 * 0.01)) == 93
+    n = scene.n_fluid
+    full, rest = divmod(n, 93)
+    expected = 1000 * 0.01**2 * 9.81 * (93 * ((np.arange(full) + 0.5) * h).sum() + rest * (full + 0.5) * h)
+    assert scene.info["potential_still"] == pytest.approx(expected, rel=1e-12)

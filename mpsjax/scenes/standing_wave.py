@@ -7,7 +7,8 @@ import math
 import numpy as np
 
 from ..operators import FLUID
-from ..scene import Scene, check_rows, tank
+from ..kernels import Lattice
+from ..scene import Scene, check_rows, lattice_points, row_spacing, tank, tank_lattice
 from ..theory.standing_wave import StandingWave
 
 
@@ -34,23 +35,30 @@ MIN_ROWS = 10
 10 rows (dx 0.05 m at d = 0.5 m) is also the coarsest resolution the tests run."""
 
 
-def flat_potential_energy(n_fluid: int, width: float, dx: float, rho: float, g: float) -> float:
-    """E_p (J/m) of the same ``n_fluid`` particles stacked flat on the square lattice.
+def flat_potential_energy(n_fluid: int, width: float, dx: float, rho: float, g: float,
+                          lattice: Lattice = Lattice()) -> float:
+    """E_p (J/m) of the same ``n_fluid`` particles stacked flat on the start lattice.
 
-    Rows of ``width/dx`` particles at ``y = (j + 1/2) dx``, the remainder in a top row.
-    Used for the wave energy ``E_w = E_k + E_p - E_p,still`` (docs/benchmarks.md section 1.5).
+    Rows of ``width/dx`` particles (square; the lattice's columns on the triangular one) at
+    ``y = (j + 1/2) h`` (``h`` the row distance: ``dx`` on the square lattice), the remainder
+    in a top row. Used for the wave energy ``E_w = E_k + E_p - E_p,still``
+    (docs/benchmarks.md section 1.5).
     """
-    cols = int(round(width / dx))
+    h = row_spacing(lattice, dx)
+    cols = int(round(width / dx)) if lattice.kind == "square" else int(round(width * h / dx**2))
     full, rest = divmod(n_fluid, cols)
-    y = (np.arange(full) + 0.5) * dx
-    return float(rho * dx**2 * g * (cols * y.sum() + rest * (full + 0.5) * dx))
+    y = (np.arange(full) + 0.5) * h
+    return float(rho * dx**2 * g * (cols * y.sum() + rest * (full + 0.5) * h))
 
 
 def standing_wave(length: float = 1.0, depth: float = 0.5, amplitude: float = 0.05, mode: int = 2,
-                  dx: float = 0.01, g: float = 9.81, rho: float = 1000.0) -> Scene:
+                  dx: float = 0.01, g: float = 9.81, rho: float = 1000.0, lattice: str = "square") -> Scene:
     """Fluid at rest with surface ``d + a cos(k x)``, ``k = m pi / L``, in a tank of length L.
 
     Each lattice column ``x_i`` holds ``round(h(x_i)/dx)`` particles (volume-conserving).
+    ``lattice="hex"``: the triangular lattice of the same area per particle
+    (:func:`mpsjax.scene.tank_lattice`), a particle fluid where its centre is below
+    ``h(x)`` (the same rule, row by row), walls and floor the lattice continued.
     The resolution must represent the wave: ``depth >= MIN_ROWS dx`` and
     ``amplitude >= dx`` (the initial surface is quantised to rows) or ``amplitude = 0``
     (a flat surface: the settling baseline of ``benchmarks/energy_budget.py``); else
@@ -71,10 +79,15 @@ def standing_wave(length: float = 1.0, depth: float = 0.5, amplitude: float = 0.
     cols = int(round(length / dx))
     x = (np.arange(cols) + 0.5) * dx
     heights = depth + amplitude * np.cos(wave.k * x)
-    rows = np.rint(heights / dx).astype(int)
-    fluid = np.concatenate([np.stack([np.full(r, xi), (np.arange(r) + 0.5) * dx], 1) for xi, r in zip(x, rows)])
     top = depth + amplitude
-    position, kind, lo, hi = tank(length, top + 6 * dx, dx, fluid, headroom=top)
+    lat = tank_lattice(lattice, length, dx)
+    if lat.kind == "square":
+        rows = np.rint(heights / dx).astype(int)
+        fluid = np.concatenate([np.stack([np.full(r, xi), (np.arange(r) + 0.5) * dx], 1) for xi, r in zip(x, rows)])
+    else:
+        pts = lattice_points(lat, 0.0, length, 0.0, top + dx, dx)
+        fluid = pts[pts[:, 1] < depth + amplitude * np.cos(wave.k * pts[:, 0])]
+    position, kind, lo, hi = tank(length, top + 6 * dx, dx, fluid, headroom=top, lattice=lat)
     n_fluid = int(np.sum(kind == FLUID))
     still = n_fluid * dx**2 / length
     seed_dt = min(SEED_DT * dx / 0.01, 1e-3)
@@ -83,11 +96,13 @@ def standing_wave(length: float = 1.0, depth: float = 0.5, amplitude: float = 0.
         name="standing-wave", position=position, velocity=0 * position, kind=kind, l0=dx,
         domain_lo=lo, domain_hi=hi, rho=rho, g=g,
         velocity_scale=3.0 * amplitude * wave.omega,
-        options=dict(length=length, depth=depth, amplitude=amplitude, mode=mode, dx=dx, g=g, rho=rho),
+        options=dict(length=length, depth=depth, amplitude=amplitude, mode=mode, dx=dx, g=g, rho=rho,
+                     lattice=lattice),
         defaults=dict(dt=dt, t_end=10.0, output_every=0.02),
         info=dict(length=length, depth=depth, amplitude=amplitude, mode=mode, still_level=still,
                   period=wave.period, seed_dt=seed_dt,
-                  potential_still=flat_potential_energy(n_fluid, length, dx, rho, g)),
+                  potential_still=flat_potential_energy(n_fluid, length, dx, rho, g, lat)),
+        lattice=lat,
     )
     span = (still - 2 * amplitude - 4 * dx, still + 2 * amplitude + 4 * dx)
     scene.gauges = (scene.gauge(0.5 * length, *span, reference=still),

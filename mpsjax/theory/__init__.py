@@ -3,7 +3,9 @@
 Submodules: :mod:`~mpsjax.theory.standing_wave` (Wu & Eatock Taylor 1994
 second-order standing wave), :mod:`~mpsjax.theory.solitary` (Boussinesq/KdV
 solitary wave, Goring 1978 piston paddle, Keulegan 1948 damping) and
-:mod:`~mpsjax.theory.hydrostatic`. Importing this package does not import jax.
+:mod:`~mpsjax.theory.hydrostatic`. Importing this package does not import jax;
+:mod:`~mpsjax.theory.lattice_stability` (the lattice's stability under pressure, for
+any kernel) uses :mod:`mpsjax.kernels` and is imported on its own.
 """
 
 from mpsjax.theory.hydrostatic import pressure
