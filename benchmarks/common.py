@@ -85,8 +85,20 @@ def provenance() -> dict:
     }
 
 
+_STARTED: dict | None = None
+
+
+def started() -> dict:
+    """:func:`provenance` as it was at this process's first call: a long benchmark stamps
+    the code it started with, not a tree edited while it ran."""
+    global _STARTED
+    if _STARTED is None:
+        _STARTED = provenance()
+    return _STARTED
+
+
 def write_result(path: str, payload: dict) -> None:
-    """Write ``payload`` with its ``provenance`` to ``path`` (JSON, indented)."""
+    """Write ``payload`` with the process's provenance (:func:`started`) to ``path`` (JSON)."""
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     with open(path, "w") as f:
-        json.dump({"provenance": provenance(), **payload}, f, indent=1)
+        json.dump({"provenance": started(), **payload}, f, indent=1)

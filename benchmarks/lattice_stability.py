@@ -27,7 +27,7 @@ import time
 
 import numpy as np
 
-from common import RESULTS, cpu_counters, steal_fraction, write_result
+from common import RESULTS, cpu_counters, started, steal_fraction, write_result
 
 OUT = os.path.join(RESULTS, "lattice_stability.json")
 RADII = (2.1, 2.5, 3.1, 3.5, 4.0)
@@ -111,6 +111,7 @@ def main() -> None:
     ap.add_argument("--out", default=OUT)
     ap.add_argument("--plot-only", action="store_true")
     args = ap.parse_args()
+    started()
     import jax
 
     jax.config.update("jax_enable_x64", True)

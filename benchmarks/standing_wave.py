@@ -19,9 +19,10 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import subprocess
 import sys
+
+from common import started, write_result
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 PRESETS = ["MPS", "MPS-HS", "MPS-HS-HL", "MPS-HS-HL-ECS", "MPS-HS-HL-ECS-GC", "MPS-HS-HL-ECS-GC-DS",
@@ -53,12 +54,24 @@ def main() -> None:
     ap.add_argument("--from-files", action="store_true",
                     help="run nothing: report the run files already in benchmarks/results/runs/ (e.g. a run "
                          "continued with `mpsjax run --resume`); a preset without one is left out")
+    ap.add_argument("--keep", action="store_true",
+                    help="keep the rows of --out that a killed benchmark finished and run only the other "
+                         "presets (the kept rows have no series in the figure unless their run files remain)")
     args = ap.parse_args()
+    started()  # the stamp of the code this benchmark starts with
     os.makedirs(os.path.join(HERE, "results", "runs"), exist_ok=True)
     from mpsjax import io, report
 
     rows, series = [], {}
+    if args.keep and os.path.exists(args.out):
+        with open(args.out) as f:
+            kept = json.load(f)
+        # a kept row carries the stamp of the benchmark that made it
+        rows = [{**r, "provenance": r.get("provenance", kept["provenance"])} for r in kept["runs"]]
+    done = {r["preset"] for r in rows}
     for preset in args.presets.split(","):
+        if preset in done:
+            continue
         path = os.path.join(HERE, "results", "runs", f"standing_wave_{preset}_{args.hl_form}_dx{args.dx}.h5")
         if args.from_files:
             if not os.path.exists(path):
@@ -88,9 +101,7 @@ def main() -> None:
         rows.append(row)
         print(json.dumps({k: v for k, v in row.items() if k != "summary"}), flush=True)
         # rewritten after every preset: a killed benchmark keeps the presets it finished
-        machine = {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version()}
-        with open(args.out, "w") as f:
-            json.dump({"machine": machine, "device": "cpu", "runs": rows}, f, indent=1)
+        write_result(args.out, {"device": "cpu", "precision": "float64 (mpsjax run's default)", "runs": rows})
         plot(series, args, os.path.splitext(args.out)[0] + ".png")
         print("wrote", args.out, flush=True)
 
