@@ -97,6 +97,13 @@ def started() -> dict:
     return _STARTED
 
 
+def row_stamp() -> dict:
+    """The commit, dirtiness and start date of this process's code, for a row merged into a
+    results file that other runs wrote (the file's own ``provenance`` is the last writer's)."""
+    p = started()
+    return {"commit": p["commit"], "dirty": p["dirty"], "date": p["date"]}
+
+
 def write_result(path: str, payload: dict) -> None:
     """Write ``payload`` with the process's provenance (:func:`started`) to ``path`` (JSON)."""
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)

@@ -2,7 +2,8 @@
 instrument of the stable-projection issue (dx 0.02 m to 2.5 s answers in minutes).
 
 Each variant is a comma list of ``key=value`` (``kernel``, ``lattice``, ``re_pnd``,
-``re_lap``, ``eps`` (projection_stabilisation), ``dt``, ``dx``, ``t_end``, ``budget``);
+``re_lap``, ``eps`` (projection_stabilisation), ``dt``, ``dx``, ``t_end``, ``budget``,
+``collision``);
 each row records the wave's ``fit_3T_decay_rate`` (amplitude decay, 1/s), its frequency
 ratio to theory, the wave energy kept (settling-proof form), the settling, CG iterations,
 and the lattice's long-wave shear stiffness under pressure
@@ -22,11 +23,11 @@ import os
 import tempfile
 import time
 
-from common import RESULTS, cpu_counters, started, steal_fraction, write_result
+from common import RESULTS, cpu_counters, row_stamp, started, steal_fraction, write_result
 
 OUT = os.path.join(RESULTS, "ec_standing_wave.json")
 DEFAULTS = dict(kernel="wendland", lattice="square", re_pnd=2.1, re_lap=3.1, eps=0.05, dt=None, dx=0.02,
-                t_end=2.5, budget=False, preset="EC")
+                t_end=2.5, budget=False, collision=True, preset="EC")
 KEYS = ("fit_3T_decay_rate", "fit_3T_frequency_ratio", "rms_error_3T", "energy_retention",
         "energy_retention_profile", "settling_over_l0", "cg_iterations_mean", "cg_iterations_max")
 
@@ -38,7 +39,7 @@ def parse(text: str) -> dict:
         if key not in DEFAULTS:
             raise SystemExit(f"unknown key {key!r}; one of {sorted(DEFAULTS)}")
         v[key] = value if key in ("kernel", "lattice", "preset") else (value.lower() in ("1", "true", "yes")
-                                                                        if key == "budget" else float(value))
+                                                                        if key in ("budget", "collision") else float(value))
     return v
 
 
@@ -49,12 +50,12 @@ def run(v: dict) -> dict:
     from mpsjax.theory.lattice_stability import shear_stiffness
 
     scene = mpsjax.scenes.build("standing-wave", dx=v["dx"], lattice=v["lattice"])
-    schemes = mpsjax.Schemes.parse(v["preset"], kernel=v["kernel"])
+    schemes = mpsjax.Schemes.parse(v["preset"], kernel=v["kernel"], collision=bool(v["collision"]))
     dt = v["dt"] or scene.defaults["dt"]
     config = mpsjax.Config(schemes=schemes, dt=dt, t_end=v["t_end"], output_every=0.02, dtype="float64",
                            re_pnd=v["re_pnd"], re_lap=v["re_lap"], budget=bool(v["budget"]))
     params = mpsjax.Params(projection_stabilisation=v["eps"])
-    row = dict(v, dt=dt, label=schemes.label, particles=int(scene.n),
+    row = dict(v, dt=dt, label=schemes.label, particles=int(scene.n), stamp=row_stamp(),
                shear_stiffness=shear_stiffness(v["kernel"], v["re_pnd"], Lattice(v["lattice"])))
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "run.h5")

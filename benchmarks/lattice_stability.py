@@ -27,7 +27,7 @@ import time
 
 import numpy as np
 
-from common import RESULTS, cpu_counters, started, steal_fraction, write_result
+from common import RESULTS, cpu_counters, row_stamp, started, steal_fraction, write_result
 
 OUT = os.path.join(RESULTS, "lattice_stability.json")
 RADII = (2.1, 2.5, 3.1, 3.5, 4.0)
@@ -58,7 +58,7 @@ def tank(kernel: str, lattice: str, dx: float, t_end: float, dt: float, preset: 
     fluid = scene.kind == 0
     mgh = float(fluid.sum() * scene.particle_mass * scene.g * scene.info["surface_height"])
     row = dict(kernel=kernel, lattice=lattice, dx=dx, dt=dt, t_end=t_end, preset=schemes.label,
-               particles=int(scene.n), m_g_H=mgh)
+               particles=int(scene.n), m_g_H=mgh, stamp=row_stamp())
     start, counters = time.perf_counter(), cpu_counters()
     try:
         run = mpsjax.simulate(scene, config, progress=False)

@@ -10,21 +10,21 @@ import argparse
 import dataclasses
 import itertools
 import json
+import math
 import os
 import sys
 
-DEFAULT_SCHEMES = "MPS-HS-HL-ECS-GC-DS"
 
 
 def _solver_options(parser: argparse.ArgumentParser) -> None:
-    from .config import DS_FORMS, GRADIENTS, Config, Params
+    from .config import DEFAULT_PRESET, DS_FORMS, GRADIENTS, Config, Params
     from .kernels import KERNELS
 
     c = Config()
     g = parser.add_argument_group("solver")
-    g.add_argument("--schemes", default=DEFAULT_SCHEMES,
+    g.add_argument("--schemes", default=DEFAULT_PRESET,  # Config()'s: one default for Python and the CLI
                    help=f"preset name (EC: the energy-conserving projection), comma list of HS,HL,ECS,GC,DS,WEND, "
-                        f"'all' or 'none' (default {DEFAULT_SCHEMES})")
+                        f"'all' or 'none' (default {DEFAULT_PRESET})")
     g.add_argument("--hl-form", default="normalised", choices=["normalised", "published"])
     g.add_argument("--kernel", default=None, choices=list(KERNELS),
                    help="weight function (default: the preset's; WEND in --schemes is 'wendland', Wendland C2)")
@@ -79,6 +79,11 @@ def _parse(parser: argparse.ArgumentParser, argv: list[str]) -> tuple[argparse.N
     if given in scenes.SCENES:
         _scene_options(parser, given)
     args = parser.parse_args(argv)
+    for key, value in vars(args).items():  # nan and inf by name, not by the traceback of whatever uses them
+        if isinstance(value, float) and not math.isfinite(value):
+            name = key[len("scene_"):] if key.startswith("scene_") else key
+            print(f"{parser.prog}: error: invalid {name}: must be a finite number, got {value}", file=sys.stderr)
+            sys.exit(2)
     return args, {k[len("scene_"):]: v for k, v in vars(args).items() if k.startswith("scene_")}
 
 
@@ -125,6 +130,7 @@ def cmd_run(argv: list[str]) -> int:
     parser.add_argument("scene", choices=sorted(scenes.SCENES), help="scene name")
     parser.add_argument("--out", default=None, help="HDF5 output file (default SCENE.h5)")
     parser.add_argument("--resume", default=None, help="continue a run from the last frame of this file")
+    parser.add_argument("--overwrite", action="store_true", help="replace --out if it exists (default: refuse)")
     parser.add_argument("--no-progress", action="store_true")
     args, options = _parse(parser, argv)
     return run_from_args(args, options)
@@ -151,6 +157,10 @@ def run_from_args(args, options: dict) -> int:
         print(f"mpsjax run: error: {exc}", file=sys.stderr)
         return 2
     out = args.out or args.resume or f"{args.scene}.h5"
+    problem = _unwritable(out, args)
+    if problem:
+        print(f"mpsjax run: error: invalid out: {problem}", file=sys.stderr)
+        return 2
     print(f"mpsjax run {args.scene}: {scene.n} particles ({scene.n_fluid} fluid), dx = {scene.l0} m, "
           f"schemes {config.schemes.label}, t_end = {config.t_end} s -> {out}")
     try:
@@ -181,6 +191,20 @@ def run_from_args(args, options: dict) -> int:
     for line in report.summary_lines(report.report(out)):
         print(line)
     return 0
+
+
+def _unwritable(out: str, args) -> str | None:
+    """Why ``mpsjax run`` cannot write ``out``, or None: its folder is missing, or it is a
+    file that the run would replace (a finished run is hours of work; ``--overwrite``
+    replaces it, ``--resume`` continues it)."""
+    folder = os.path.dirname(os.path.abspath(out))
+    if not os.path.isdir(folder):
+        return f"the folder {os.path.dirname(out) or '.'!r} of {out!r} does not exist (create it first)"
+    same_as_resume = args.resume is not None and os.path.abspath(out) == os.path.abspath(args.resume)
+    if os.path.exists(out) and not same_as_resume and not getattr(args, "overwrite", False):
+        return (f"{out!r} exists; give --overwrite to replace it, --resume {out} to continue it, "
+                f"or another --out")
+    return None
 
 
 def cmd_calibrate(argv: list[str]) -> int:

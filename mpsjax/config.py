@@ -65,6 +65,10 @@ PRESETS: dict[str, tuple[str, ...]] = {
     "MPS-HS-HL-ECS-GC-DS-WEND": ("HS", "HL", "ECS", "GC", "DS", "WEND"),
 }
 
+DEFAULT_PRESET = "MPS-HS-HL-ECS-GC-DS"
+"""The preset of ``Config()`` and of ``mpsjax run`` without ``--schemes``: the seed's
+schemes without the Wendland kernel (docs/benchmarks.md gives why it is the default)."""
+
 EC_PRESET: dict[str, Any] = dict(hs=True, ppe="projection", gradient="variational", clamp_negative=False,
                                  kernel="wendland")
 """The energy-conserving preset ``EC`` (``--schemes EC``): the exact projection
@@ -300,8 +304,11 @@ class Config:
     """Static solver settings. Radii and distances are ratios of the spacing ``l0``.
 
     Attributes:
-        schemes: the scheme switches.
-        dt: maximum (and, if ``adaptive_dt`` is off, fixed) time step (s).
+        schemes: the scheme switches (default: the preset :data:`DEFAULT_PRESET`, as on
+            the command line).
+        dt: maximum (and, if ``adaptive_dt`` is off, fixed) time step (s); ``None``
+            (default): the scene's step, ``scene.defaults["dt"]``, as on the command line
+            (:meth:`for_scene`).
         courant: target Courant number ``max|u| dt / l0`` of the adaptive step.
         courant_max: a step whose Courant number (with the velocity after the step)
             exceeds this stops the run with a CFL error.
@@ -344,8 +351,8 @@ class Config:
             removes (:meth:`mpsjax.step.Model.budget_names`; HDF5 group ``budget/``).
     """
 
-    schemes: Schemes = Schemes()
-    dt: float = 2.5e-4
+    schemes: Schemes = dataclasses.field(default_factory=lambda: Schemes.parse(DEFAULT_PRESET))
+    dt: float | None = None
     courant: float = 0.2
     courant_max: float = 0.5
     adaptive_dt: bool = True
@@ -371,13 +378,13 @@ class Config:
     budget: bool = False
 
     def __post_init__(self):
-        _check(math.isfinite(self.dt) and self.dt > 0, "dt", f"must be > 0, got {self.dt}")
+        _check(self.dt is None or (math.isfinite(self.dt) and self.dt > 0), "dt", f"must be > 0, got {self.dt}")
         _check(0 < self.courant <= self.courant_max, "courant",
                f"must be in (0, courant_max={self.courant_max}], got {self.courant}")
         _check(self.courant_max <= 1.0, "courant_max",
                f"a particle may not cross more than one spacing per step, got {self.courant_max}")
         if self.dt_min is not None:
-            _check(0 < self.dt_min <= self.dt, "dt_min", f"must be in (0, dt], got {self.dt_min}")
+            _check(0 < self.dt_min <= (self.dt if self.dt is not None else math.inf), "dt_min", f"must be in (0, dt], got {self.dt_min}")
         _check(self.re_pnd >= 1.5, "re_pnd",
                f"re must exceed the spacing l0 with room for neighbours (>= 1.5 l0), got {self.re_pnd}")
         _check(self.re_grad >= 1.5, "re_grad",
@@ -411,6 +418,18 @@ class Config:
 
     def replace(self, **changes: Any) -> "Config":
         return dataclasses.replace(self, **changes)
+
+    def for_scene(self, scene) -> "Config":
+        """This configuration for ``scene``: ``dt=None`` becomes the scene's step
+        (``scene.defaults["dt"]``, the step ``mpsjax run`` takes) and ``cg_preconditioner``
+        "auto" is resolved for its particle count (:meth:`for_particles`)."""
+        config = self
+        if config.dt is None:
+            if "dt" not in scene.defaults:
+                raise ConfigError("dt", f"the scene '{scene.name}' recommends no time step "
+                                        "(scene.defaults has no 'dt'); give Config(dt=...)")
+            config = config.replace(dt=float(scene.defaults["dt"]))
+        return config.for_particles(scene.n)
 
     def for_particles(self, n: int) -> "Config":
         """This configuration with ``cg_preconditioner="auto"`` resolved for ``n`` particles."""

@@ -97,7 +97,7 @@ class Rollout(eqx.Module):
               keep_coarse_levels: bool = False) -> "Rollout":
         """A rollout of ``scene`` with ``config`` for ``n_steps`` (or to ``horizon`` s).
 
-        ``dt`` defaults to ``config.dt`` (fixed: the adaptive step of :func:`simulate`
+        ``dt`` defaults to ``config.dt`` (the scene's step when that is ``None``) (fixed: the adaptive step of :func:`simulate`
         is not used here). ``capacity`` is the number of neighbour slots per particle;
         the default is jax-md's initial count times ``config.capacity_multiplier``.
         ``keep_coarse_levels``: carry the multigrid's coarse levels between steps, as
@@ -105,6 +105,7 @@ class Rollout(eqx.Module):
         a gradient stores them at every checkpoint (5,920 particles: 1.2 MB a state), so
         the default rebuilds them every step.
         """
+        config = config.for_scene(scene)
         dt = float(config.dt if dt is None else dt)
         validate(scene, config.replace(dt=dt))
         if (n_steps is None) == (horizon is None):

@@ -241,8 +241,10 @@ def simulate(
 
     Args:
         scene: the set-up (``mpsjax.scenes.*`` or a custom :class:`Scene`).
-        config: solver settings (the scene's ``defaults`` fill fields left at default
-            only through the CLI; here ``config`` is used as given).
+        config: solver settings (default ``Config()``: the preset and the scene's step
+            that ``mpsjax run SCENE`` takes; ``dt=None`` is the scene's step, the other
+            fields are used as given, whereas the CLI also takes the scene's ``t_end``
+            and ``output_every``).
         params: differentiable coefficients (defaults of :class:`Params`).
         out: HDF5 path, or ``None`` for an in-memory run.
         resume: an HDF5 file of an earlier run of the same scene: continue from its last
@@ -256,7 +258,7 @@ def simulate(
         ConfigError: the configuration cannot work with this scene.
         SimulationError: a check failed during the run (the file keeps what was done).
     """
-    config = config or Config()
+    config = (config or Config()).for_scene(scene)
     params = params or Params()
     validate(scene, config)
     model = Model.build(scene, config)

@@ -109,7 +109,7 @@ class Model:
 
     @classmethod
     def build(cls, scene: Scene, config: Config) -> "Model":
-        config = config.for_particles(scene.n)
+        config = config.for_scene(scene)
         if config.dtype == "float64" and not jax.config.jax_enable_x64:
             raise ConfigError("dtype", X64_OFF)
         s = config.schemes

@@ -242,3 +242,40 @@ def test_an_interrupted_run_keeps_its_chunks_and_resumes(tmp_path):
     assert r.returncode == 0, r.stderr
     with h5py.File(out, "r") as f:
         assert float(f["frames/time"][-1]) == pytest.approx(kept + 0.5, abs=1e-9)
+
+
+@pytest.mark.parametrize("value", ["nan", "inf"])
+def test_a_non_finite_number_is_one_line(value, tmp_path):
+    _one_line_error(mpsjax("run", "standing-wave", "--dx", value, "--out", str(tmp_path / "x.h5")),
+                    "invalid dx", "finite")
+
+
+def test_an_out_in_a_missing_folder_is_one_line(tmp_path):
+    _one_line_error(mpsjax("run", *ARGS, "--out", str(tmp_path / "missing" / "x.h5")), "invalid out", "does not exist")
+
+
+def test_an_existing_out_is_not_replaced_without_overwrite(tmp_path):
+    """A repeated command must not silently replace a finished run (hours of work)."""
+    out = tmp_path / "x.h5"
+    out.write_bytes(b"a finished run")
+    _one_line_error(mpsjax("run", *ARGS, "--out", str(out)), "invalid out", "exists", "--overwrite", "--resume")
+    assert out.read_bytes() == b"a finished run"
+
+
+@pytest.mark.parametrize("scene_name", ["standing-wave", "dam-break"])
+def test_python_and_the_command_line_have_one_default(scene_name):
+    """`Config()` and `mpsjax run SCENE` give the same solver and, for the scene, the same
+    step (docs/scenes.md: "default" is the preset DEFAULT_PRESET at the scene's step)."""
+    import argparse
+
+    from mpsjax import Config, cli, scenes
+
+    parser = argparse.ArgumentParser()
+    parser.add_argument("scene")
+    args, options = cli._parse(parser, [scene_name, "--dx", "0.05"])
+    scene = scenes.build(scene_name, **options)
+    from_cli, _ = cli.build_config(args, scene)
+    from_python = Config().for_scene(scene)
+    assert from_python.schemes == from_cli.schemes
+    assert from_python.schemes.preset == "MPS-HS-HL-ECS-GC-DS"
+    assert from_python.dt == from_cli.dt == scene.defaults["dt"]

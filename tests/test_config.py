@@ -96,3 +96,12 @@ def test_scheme_list_with_two_kernels_is_rejected():
 
 def test_ec_with_another_kernel_says_so_in_its_label():
     assert Schemes.parse("EC", kernel="wendland6").label == "EC [kernel=wendland6]"
+
+
+def test_a_scene_without_a_step_needs_an_explicit_dt():
+    import dataclasses
+
+    scene = dataclasses.replace(scenes.hydrostatic(dx=0.04), defaults={})
+    with pytest.raises(ConfigError, match="dt"):
+        Config().for_scene(scene)
+    assert Config(dt=1e-3).for_scene(scene).dt == 1e-3
