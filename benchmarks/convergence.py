@@ -36,7 +36,7 @@ import time
 
 import numpy as np
 
-from speed_vs_error import cpu_counters, machine_info, steal_fraction
+from common import cpu_counters, machine_info, row_stamp, started, steal_fraction, write_result
 
 import jax
 jax.config.update("jax_enable_x64", True)  # the float64 default needs it; mpsjax leaves it to the program
@@ -44,7 +44,6 @@ jax.config.update("jax_enable_x64", True)  # the float64 default needs it; mpsja
 HERE = os.path.dirname(os.path.abspath(__file__))
 OUT = os.path.join(HERE, "results", "convergence.json")
 PRESETS = ["EC", "MPS-HS-HL-ECS-GC-DS", "MPS-HS-HL-ECS-GC-DS@velocity", "MPS-HS-HL-ECS-GC"]
-"""``NAME@velocity``: the preset with the OpenMps form of DS (``ds_form="velocity"``)."""
 CASES = {  # name: (dx, base dt, t_end)
     "standing-wave": (0.02, 1e-3, 2.5),
     "elliptic-drop": (0.04, 4e-3, 1.0),
@@ -52,11 +51,15 @@ CASES = {  # name: (dx, base dt, t_end)
 }
 
 
+MODIFIERS = {"velocity": {"ds_form": "velocity"}, "no-collision": {"collision": False}}
+"""``NAME@MOD[@MOD]``: the preset with ``velocity`` (the OpenMps form of DS) or ``no-collision``."""
+
+
 def schemes(preset: str):
     import mpsjax
 
-    name, _, form = preset.partition("@")
-    return mpsjax.Schemes.parse(name, **({"ds_form": form} if form else {}))
+    name, *mods = preset.split("@")
+    return mpsjax.Schemes.parse(name, **{k: v for m in mods for k, v in MODIFIERS[m].items()})
 
 
 def elliptic_drop(dx: float, radius: float = 0.5, strain: float = 1.0):
@@ -178,6 +181,7 @@ def main() -> None:
             data = json.load(f)
     rows = data["runs"]
     if not args.plot_only:
+        started()
         machine, _ = machine_info()
         data["machine"] = machine
         for case in args.cases.split(","):
@@ -189,12 +193,12 @@ def main() -> None:
                 for dx_k, dt_k in plan:
                     row = run_case(case, preset, dx_k, dt_k, t_end)
                     row["date"] = datetime.date.today().isoformat()
+                    row["stamp"] = row_stamp()
                     rows[:] = [r for r in rows if (r["case"], r["preset"], r["dx"], r["dt"]) !=
                                (case, preset, dx_k, dt_k)] + [row]
                     print(json.dumps({k: row.get(k) for k in ("case", "preset", "dx", "dt", "status", "loss",
                                                               "settling_over_l0", "scattered", "wall_s")}), flush=True)
-                    with open(args.out, "w") as f:
-                        json.dump(data, f, indent=1)
+                    write_result(args.out, {k: v for k, v in data.items() if k != "provenance"})
     plot(rows, os.path.splitext(args.out)[0] + ".png")
 
 

@@ -252,7 +252,98 @@ def cpp_reference(day: str) -> str:
     return "\n".join(lines)
 
 
+def _load(name: str) -> dict:
+    with open(os.path.join(RESULTS, name)) as f:
+        return json.load(f)
+
+
+def _stamp(data: dict, rows=()) -> str:
+    """'(CPU, date(s), commit(s); `command`)' of a result file and of the rows merged into it."""
+    p = data.get("provenance", {})
+    stamps = [r.get("stamp") for r in rows if r.get("stamp")] or [p]
+    dates = sorted({st.get("date", "")[:10] for st in stamps})
+    commits = sorted({st.get("commit", "")[:8] + ("+dirty" if st.get("dirty") else "") for st in stamps})
+    return f"({p.get('cpu', '?')}, {', '.join(dates)}, commit {', '.join(commits)})"
+
+
+def lattice_stability() -> str:
+    """The Brillouin-zone minimum of the constrained second variation over n0, and the
+    long-wave shear stiffness, per kernel and radius, square against triangular lattice."""
+    data = _load("lattice_stability.json")
+    by = {(r["kernel"], r["re"], r["lattice"]): r for r in data["table"]}
+    lines = ["| kernel | re/l0 | square: minimum | triangular: minimum | square: shear stiffness | "
+             "triangular: shear stiffness |", "|---|---|---|---|---|---|"]
+    for kernel, re_ in dict.fromkeys((k, r) for k, r, _ in by):
+        sq, hx = by.get((kernel, re_, "square"), {}), by.get((kernel, re_, "hex"), {})
+        lines.append(f"| {kernel} | {re_:g} | {_number(sq.get('minimum'), '{:+.2g}')} | "
+                     f"{_number(hx.get('minimum'), '{:+.2g}')} | {_number(sq.get('shear_stiffness'), '{:+.2g}')} | "
+                     f"{_number(hx.get('shear_stiffness'), '{:+.2g}')} |")
+    return "\n".join(lines) + f"\n\n{_stamp(data)}; `python benchmarks/lattice_stability.py --table`"
+
+
+def ec_tank() -> str:
+    """`EC`'s tank at rest (benchmarks/lattice_stability.py --tank): kernel x lattice x dx."""
+    data = _load("lattice_stability.json")
+    rows = sorted(data.get("tank", []), key=lambda r: (-r["dx"], r["kernel"], r["lattice"]))
+    if not rows:
+        return "(no runs)"
+    lines = ["| dx (m) | kernel | lattice | max E_k / mgH after 0.5 s | growth over the last 5 s (1/s) | "
+             "E_p change (J/m) | CG | wall (s) |", "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        if r["status"] != "completed":
+            lines.append(f"| {r['dx']:g} | {r['kernel']} | {r['lattice']} | {_failure(r.get('error', 'failed'))} "
+                         f"| - | - | - | {r['wall_s']:.0f} |")
+            continue
+        lines.append(f"| {r['dx']:g} | {r['kernel']} | {r['lattice']} | {r['max_ek_after_0p5_over_mgh']:.2g} | "
+                     f"{r['growth_rate']:+.2f} | {r['potential_change']:+.3g} | {r['cg_iterations_mean']:.0f} | "
+                     f"{r['wall_s']:.0f} |")
+    dts = sorted({r["dt"] for r in rows})
+    return ("\n".join(lines) + f"\n\n(dt {', '.join(f'{d:g}' for d in dts)} s, {rows[0]['t_end']:g} s, float64; "
+            f"{_stamp(data, rows)[1:]}; `python benchmarks/lattice_stability.py --tank`")
+
+
+def ec_standing_wave() -> str:
+    """`EC` variants on the standing wave (benchmarks/ec_standing_wave.py)."""
+    data = _load("ec_standing_wave.json")
+    rows = data["rows"]
+    lines = ["| kernel | lattice | re_pnd / re_lap | eps | collision | dt (s) | shear stiffness | decay (1/s) | "
+             "frequency / theory | E_w kept (profile) | settling / l0 | CG | pressure / collision (J/m) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        b = (r.get("budget") or {}).get("mechanisms")
+        budget = f"{b['pressure']:+.2f} / {b.get('collision', 0.0):+.2f}" if b else "-"
+        lines.append(f"| {r['kernel']} | {r['lattice']} | {r['re_pnd']:g} / {r['re_lap']:g} | {r['eps']:g} | "
+                     f"{'on' if r.get('collision', True) else 'off'} | {r['dt']:g} | {r['shear_stiffness']:+.2g} | "
+                     f"{_number(r.get('fit_3T_decay_rate'))} | {_number(r.get('fit_3T_frequency_ratio'), '{:.3f}')} | "
+                     f"{_number(r.get('energy_retention_profile'))} | {_number(r.get('settling_over_l0'), '{:+.2f}')} | "
+                     f"{_number(r.get('cg_iterations_mean'), '{:.0f}')} | {budget} |")
+    return ("\n".join(lines) + f"\n\n(dx {rows[0]['dx']:g} m, {rows[0]['t_end']:g} s, float64; "
+            f"{_stamp(data, rows)[1:]}; `python benchmarks/ec_standing_wave.py VARIANT ...`")
+
+
+def ec_loss_split() -> str:
+    """The projection's removal of the old velocity's divergence, by particle class, and
+    the energy budget, at three dt (benchmarks/ec_loss_split.py)."""
+    data = _load("ec_loss_split.json")
+    rows = data["rows"]
+    classes = list(rows[0]["removal_J_per_m"])
+    lines = ["| dt (s) | E_k + E_p change (J/m) | budget: pressure / collision / viscosity | "
+             + " | ".join(f"(m/2)\\|P u\\|^2: {c}" for c in classes) + " |", "|---|---|---|" + "---|" * len(classes)]
+    for r in rows:
+        b = r["budget_J_per_m"]
+        lines.append(f"| {r['dt']:g} | {r['mechanical_energy_change_J_per_m']:+.3f} | {b['pressure']:+.3f} / "
+                     f"{b['collision']:+.3f} / {b['viscosity']:+.3f} | "
+                     + " | ".join(f"{r['removal_J_per_m'][c]:.3f}" for c in classes) + " |")
+    r0 = rows[0]
+    return ("\n".join(lines) + f"\n\n(`{r0['preset']}`, {r0['kernel']}, {r0['lattice']} lattice, dx {r0['dx']:g} m, "
+            f"to {r0['t_end']:g} s, eps {r0['eps']:g}; {_stamp(data)[1:]}; `python benchmarks/ec_loss_split.py`")
+
+
 TABLES = {
+    "lattice-stability": lattice_stability,
+    "ec-tank": ec_tank,
+    "ec-standing-wave": ec_standing_wave,
+    "ec-loss-split": ec_loss_split,
     "convergence-standing-wave": lambda: convergence("standing-wave"),
     "convergence-elliptic-drop": lambda: convergence("elliptic-drop"),
     "convergence-hydrostatic": lambda: convergence("hydrostatic"),

@@ -116,7 +116,7 @@ class Schemes:
             accumulated expansion or compression.
         shifting: Fickian particle shifting after the step (Lind et al. 2012, Skillen
             et al. 2013), tangential near the free surface, with the Taylor correction
-            of the velocity (:meth:`mpsjax.step.Model._shifting`).
+            of the velocity (:func:`mpsjax.schemes.shifting.shift`).
         ppe: ``"laplacian"`` (the PPE ``L p = S`` with the standard or HL Laplacian) or
             ``"projection"`` (the exact projection ``D G p = (rho/dt) D u*`` of
             :mod:`mpsjax.schemes.projection`: requires ``hs`` and the

@@ -15,7 +15,7 @@ Layout (stable; see README "HDF5 layout"):
   packed copy), ``capacity`` (list slots) and ``packed_slots`` (near, Laplacian).
 * ``budget/`` (only with ``Config.budget``): ``budget/time (S,)`` and one dataset per
   mechanism (``gravity``, ``viscosity``, ``collision``, ``pressure``, ``p_min``,
-  ``clamp``, ``ds``, ``wall_motion`` as switched on; see :meth:`mpsjax.step.Model._budget`): the mechanical energy
+  ``clamp``, ``ds``, ``wall_motion`` as switched on; see :mod:`mpsjax.budget`): the mechanical energy
   it has added since ``t = 0`` (J/m, cumulative); attributes ``initial_kinetic`` and
   ``initial_potential`` (J/m) and ``mechanisms`` (JSON list, the order) so that ``sum(budget) = E(t) - E(0)`` can be checked.
 

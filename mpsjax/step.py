@@ -38,7 +38,8 @@ import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
 from . import diagnostics, kernels, multigrid, neighbours, operators, pressure
-from .schemes import projection, stabilisation
+from .budget import energy_budget, mechanism_names
+from .schemes import collision, ecs, gc, gradients, hl, hs, projection, shifting, stabilisation
 from .config import X64_OFF, Config, ConfigError, Params
 from .operators import DIM, DUMMY, FLUID
 from .scene import Scene
@@ -253,17 +254,11 @@ class Model:
         few = count < c.surface_count_beta * self.ref_lap.neighbours
         return low_density & few & (kind != DUMMY)
 
-    def _laplacian_coefficient(self, pr: operators.Pairs, non_dummy_j: Array) -> Array:
-        """PPE pair coefficients ``K_ij`` (1/m^2): standard, or HL (published/normalised)."""
+    def _laplacian_coefficient(self, pr: operators.Pairs, mask_j) -> Array:
+        """PPE pair coefficients ``K_ij`` (1/m^2), standard or HL (:mod:`mpsjax.schemes.hl`)."""
         s = self.config.schemes
-        re = self.config.re_lap * self.l0
-        ref = self.ref_lap
-        if not s.hl:
-            w = self._weights(pr, re, mask=non_dummy_j)
-            return (2 * DIM / (ref.lam * ref.n0)) * w
-        k = self._weights(pr, re, kernels.higher_order_laplacian_kernel, mask=non_dummy_j)
-        scale = ref.hl_normalisation if s.hl_form == "normalised" else 1.0
-        return (scale / ref.n0) * k
+        return hl.laplacian_coefficient(pr, s.kernel, self.config.re_lap * self.l0, self.ref_lap, s.hl, s.hl_form,
+                                        mask_j)
 
     def _pressure_force_on_walls(self, pr, p, moving) -> Float[Array, "2"]:
         """Pressure force of the surroundings on the moving walls (N/m),
@@ -277,110 +272,27 @@ class Model:
         return -self.l0**2 * jnp.sum(jnp.where(moving[:, None], grad, 0.0), axis=0)
 
     def _pressure_gradient(self, pr, p, kind, surface, difference_only: bool = False) -> Float[Array, "n 2"]:
-        """``grad p``: p_min form ``(d/n0) sum (p_j - p_hat_i) r_ij/r^2 w``, the
-        midpoint form (numerator ``p_i + p_j``), the plain difference ``p_j - p_i`` or the
-        tensile-instability-controlled midpoint form (``tic``);
-        ``difference_only`` keeps ``p_j - p_i`` of the p_min numerator
-        (the energy budget's split of the p_min term ``p_i - p_hat_i``)."""
-        s = self.config.schemes
+        """``<grad p>`` in the form of ``Schemes.gradient`` (:mod:`mpsjax.schemes.gradients`),
+        GC-corrected with ``Schemes.gc`` (:mod:`mpsjax.schemes.gc`); ``difference_only``
+        keeps ``p_j - p_i`` of the numerator (the energy budget's split of p_min)."""
+        c, s = self.config, self.config.schemes
         if s.gradient == "variational" and not difference_only:
-            # -(1/(kappa n0)) sum_j (w'/r)(p_i + p_j) r_ij: the adjoint of the HS divergence
-            # (mpsjax.schemes.projection); p is 0 on dummies and the free surface
-            c = self._weights(pr, self.config.re_pnd * self.l0, kernels.weight_derivative_over_r)
-            return operators.variational_gradient(pr, p, c, self.ref_pnd.kappa * self.ref_pnd.n0)
-        re = self.config.re_grad * self.l0
-        n0 = self.ref_grad.n0
-        in_grad = kind != DUMMY
-        mask_j = in_grad[pr.j]
-        w = self._weights(pr, re, mask=mask_j)
-        p_j = pr.gather(p)
-        if difference_only or s.gradient == "difference":
-            diff = p_j - p[:, None]
-        elif s.gradient == "pmin":
-            p_hat = jnp.minimum(p, jnp.min(jnp.where(w > 0, p_j, jnp.inf), axis=1))
-            diff = p_j - p_hat[:, None]
-        else:
-            # antisymmetric midpoint numerator p_i + p_j (Oochi 2010; OpenMps
-            # PRESSURE_GRADIENT_MIDPOINT). The p_hat-subtracted CMPS numerator
-            # (p_i + p_j) - (p_hat_i + p_hat_j) cancels a linear field in the interior
-            # (p - p_hat is constant there): measured, a hydrostatic column free-falls.
-            diff = p[:, None] + p_j
-            if s.gradient == "tic":  # Sun et al. 2018: difference form for interior tension
-                tension = (p < 0) & ~surface
-                diff = jnp.where(tension[:, None], p_j - p[:, None], diff)
-        diff = jnp.where(w > 0, diff, 0.0)
-        grad = operators.gradient(pr, diff, w, n0)
+            # the adjoint of the HS divergence (p is 0 on dummies and the free surface)
+            coefficient = self._weights(pr, c.re_pnd * self.l0, kernels.weight_derivative_over_r)
+            return operators.variational_gradient(pr, p, coefficient, self.ref_pnd.kappa * self.ref_pnd.n0)
+        w = self._weights(pr, c.re_grad * self.l0, mask=(kind != DUMMY)[pr.j])
+        diff = gradients.numerator(pr, p, w, s.gradient, surface, difference_only)
+        grad = operators.gradient(pr, diff, w, self.ref_grad.n0)
         if s.gc:
-            b = operators.moment_matrix(pr, w, n0)
-            det = b[:, 0, 0] * b[:, 1, 1] - b[:, 0, 1] * b[:, 1, 0]
-            ok = (det * DIM**2 > self.config.gc_min_det) & ~surface
-            safe_det = jnp.where(ok, det, 1.0)
-            inv = jnp.stack([
-                jnp.stack([b[:, 1, 1], -b[:, 0, 1]], -1),
-                jnp.stack([-b[:, 1, 0], b[:, 0, 0]], -1),
-            ], -2) / safe_det[:, None, None]
-            eye = DIM * jnp.eye(DIM, dtype=p.dtype)
-            correction = jnp.where(ok[:, None, None], inv, eye) / DIM
-            grad = jnp.sum(correction * grad[:, None, :], axis=-1)  # not einsum: a dot kernel per call on CPU
+            grad = gc.corrected(pr, grad, w, self.ref_grad.n0, surface, c.gc_min_det)
         return grad
-
-    def _collision(self, pr, velocity, kind) -> Float[Array, "n 2"]:
-        """Koshizuka-type collision: approaching pairs closer than ``collision_distance l0``.
-
-        ``du_i = (1+e) mu (u_ij . n) n`` with ``n = r_ij/r`` and ``mu = 1/2`` (fluid pair)
-        or 1 (wall: infinite mass), applied to fluid ``i`` only, all pairs at once.
-        """
-        c = self.config
-        du = pr.gather(velocity) - velocity[:, None, :]
-        vn = jnp.sum(du * pr.dx, axis=-1) / pr.r
-        kind_j = pr.gather(kind)
-        close = pr.within(c.collision_distance * self.l0) & (kind_j != DUMMY) & (vn < 0)
-        mu = jnp.where(kind_j == FLUID, 0.5, 1.0)
-        impulse = jnp.where(close, (1 + c.restitution) * mu * vn / pr.r, 0.0)
-        dv = jnp.sum(impulse[..., None] * pr.dx, axis=1)
-        return jnp.where((kind == FLUID)[:, None], dv, 0.0)
-
-    def _shifting(self, pr, velocity, kind, surface, params, dt):
-        """Fickian particle shifting (Lind et al. 2012; Skillen et al. 2013), MPS form.
-
-        ``delta r_i = -D grad C_i`` with the concentration ``C_i = n_i/n0`` and its exact
-        gradient ``grad C_i = -(1/n0) sum_j (w'/r) r_ij`` (every neighbour, dummies
-        included, radius ``re_pnd``), and ``D = A l0 |u_i| dt`` (``A`` =
-        ``params.shifting_coefficient``). On the free surface and within ``re_lap`` of it
-        only the tangential part ``(I - n (x) n) grad C`` is applied, with ``n`` the unit
-        vector from the particle to the centroid of its ``re_lap`` neighbourhood (the
-        surface normal, up to sign; the particle's own ``grad C`` would give zero). A
-        shift longer than ``shifting_max l0`` is scaled down to it. The velocity is
-        carried to the new position by the Taylor correction
-        ``delta u_i = (delta r_i . grad) u_i`` (MPS gradient of ``u_j - u_i`` over the
-        non-dummy neighbours within ``re_grad``). ``pr`` is the pair geometry at the end
-        of the step; fluid particles only. Returns ``(delta r, delta u)``.
-        """
-        c = self.config
-        fluid = kind == FLUID
-        re_pnd, re_lap = c.re_pnd * self.l0, c.re_lap * self.l0
-        dw_over_r = self._weights(pr, re_pnd, kernels.weight_derivative_over_r)
-        grad_c = -jnp.sum(dw_over_r[..., None] * pr.dx, axis=1) / self.ref_pnd.n0
-        w_big = self._weights(pr, re_lap)
-        centroid = jnp.sum(w_big[..., None] * pr.dx, axis=1)
-        normal = centroid / jnp.sqrt(jnp.sum(centroid**2, axis=1, keepdims=True) + (1e-6 * self.l0) ** 2)
-        near_surface = surface | jnp.any((w_big > 0) & pr.gather(surface & fluid), axis=1)
-        tangential = grad_c - jnp.sum(grad_c * normal, axis=1, keepdims=True) * normal
-        grad_c = jnp.where(near_surface[:, None], tangential, grad_c)
-        speed = jnp.sqrt(jnp.sum(velocity**2, axis=1) + 1e-30)
-        shift = -(params.shifting_coefficient * self.l0 * dt * speed)[:, None] * grad_c
-        length = jnp.sqrt(jnp.sum(shift**2, axis=1) + 1e-30)
-        shift = shift * jnp.minimum(1.0, c.shifting_max * self.l0 / length)[:, None]
-        shift = jnp.where(fluid[:, None], shift, 0.0)
-        w = self._weights(pr, c.re_grad * self.l0, mask=pr.gather(kind != DUMMY))
-        du = pr.gather(velocity) - velocity[:, None, :]
-        grad_u = jnp.stack([operators.gradient(pr, du[..., a], w, self.ref_grad.n0) for a in range(DIM)], axis=1)
-        return shift, jnp.sum(grad_u * shift[:, None, :], axis=-1)
 
     # ------------------------------------------------------------------ step
 
     def step(self, state: State, nbrs, params: Params, dt) -> tuple[State, object, StepInfo]:
-        """Advance one step of length ``dt`` (a traced scalar)."""
+        """Advance one step of length ``dt`` (a traced scalar): the stages of the module
+        docstring, each a method below; ``increments`` collects every mechanism's velocity
+        increment (fluid only) for the energy budget."""
         c, s = self.config, self.config.schemes
         params = params.astype(self.dtype)
         # time advances in the clock's precision: with float32 particles a float32 dt would
@@ -388,87 +300,108 @@ class Model:
         # (HS source, DS) of that sliver step blew the run up (measured, standing wave)
         time_next = state.time + jnp.asarray(dt, state.time.dtype)
         dt = jnp.asarray(dt, self.dtype)
-        rho, l0 = self.rho, self.l0
-        re_pnd, re_lap = c.re_pnd * l0, c.re_lap * l0
-        n0 = self.ref_pnd.n0
-        kind = state.kind
-        fluid = kind == FLUID
-        fluid2 = fluid[:, None]
-        non_dummy = kind != DUMMY
-        gravity = jnp.asarray([0.0, -self.g], self.dtype)
-
-        velocity = state.velocity
-
-        # 1. neighbours and quantities at r^k
         start_nbrs = nbrs
-        nbrs = self.search.update(state.position, nbrs)
+        nbrs = self.search.update(state.position, nbrs)  # 1. at r^k
         pr = operators.pairs(state.position, nbrs.idx)
-        non_dummy_j = non_dummy[pr.j]
+        ecs_error = self._ecs_at_start(pr, state) if s.ecs else None
+        velocity_star, position_star, increments = self._predictor(state, pr, params, dt, time_next)  # 2.
+        nbrs, (ps, ps_lap, crowded), velocity_star, position_star = self._pairs_at_star(  # 3. at r*
+            state, nbrs, velocity_star, position_star, increments, dt)
+        list_overflow = nbrs.did_buffer_overflow
+        nbrs = neighbours.flag_overflow(nbrs, jnp.any(crowded))  # a rollout's one overflow flag
+        n_star = operators.number_density(self._weights(ps, c.re_pnd * self.l0))
+        surface = self._surface(ps_lap, n_star, state.kind)
+        p, p_solved, solve_info, coarse_levels = self._solve_pressure(  # 4. PPE
+            state, ps, ps_lap, velocity_star, position_star, n_star, surface, ecs_error, params, dt)
+        velocity_new, position_new, wall_force = self._correct(  # 5. corrector
+            state, ps, p, p_solved, surface, velocity_star, position_star, increments, dt)
+        velocity_new, position_new, displacements = self._after_correction(  # 6-7. DS, shifting
+            state, ps, nbrs, velocity_new, position_new, surface, increments, params, dt)
+        new_state = State(position=position_new, velocity=velocity_new, pressure=p, kind=state.kind,
+                          time=time_next, step=state.step + 1, moving=state.moving, coarse_levels=coarse_levels,
+                          solved_pressure=p_solved if self._keeps_solved_pressure else None)
+        budget = (energy_budget(self.budget_names, self.mass, self.g, state, new_state, increments, wall_force,
+                                displacements) if c.budget else None)
+        rebuilt = neighbours.rebuilt(start_nbrs, nbrs)  # at r^k or at r*
+        info = self._info(new_state, dt, solve_info, surface, rebuilt, list_overflow, crowded, budget)
+        return new_state, nbrs, info
 
-        if s.ecs:
-            w_k = self._weights(pr, re_pnd)
-            n_k = operators.number_density(w_k)
-            rate_k = operators.density_rate(pr, velocity, self._weights(pr, re_pnd, kernels.weight_derivative_over_r))
-            error_k = jnp.where(self._surface(pr, n_k, kind), 0.0, (n_k - n0) / n0)
+    def _ecs_at_start(self, pr: operators.Pairs, state: State):
+        """ECS's PND error ``e^k`` (0 on the free surface) and rate ``Dn/Dt^k`` at ``r^k``."""
+        re_pnd, n0 = self.config.re_pnd * self.l0, self.ref_pnd.n0
+        n_k = operators.number_density(self._weights(pr, re_pnd))
+        rate_k = operators.density_rate(pr, state.velocity,
+                                        self._weights(pr, re_pnd, kernels.weight_derivative_over_r))
+        return jnp.where(self._surface(pr, n_k, state.kind), 0.0, (n_k - n0) / n0), rate_k
 
-        # 2. predictor
-        w_visc = self._weights(pr, re_lap, mask=non_dummy_j)
-        acceleration = params.viscosity * operators.laplacian(pr, velocity, w_visc, self.ref_lap.n0, self.ref_lap.lam)
-        increments = {  # velocity increment of each mechanism (fluid only), for the budget
+    def _predictor(self, state: State, pr: operators.Pairs, params: Params, dt, time_next):
+        """``u* = u^k + dt (nu L[u] + g)``, ``r* = r^k + dt u*`` (fluid); moving walls take
+        their prescribed position and velocity at ``t^{k+1}``."""
+        fluid2 = (state.kind == FLUID)[:, None]
+        non_dummy_j = (state.kind != DUMMY)[pr.j]
+        gravity = jnp.asarray([0.0, -self.g], self.dtype)
+        w_visc = self._weights(pr, self.config.re_lap * self.l0, mask=non_dummy_j)
+        acceleration = params.viscosity * operators.laplacian(pr, state.velocity, w_visc, self.ref_lap.n0,
+                                                              self.ref_lap.lam)
+        increments = {
             "gravity": jnp.where(fluid2, dt * gravity, 0.0),
             "viscosity": jnp.where(fluid2, dt * acceleration, 0.0),
         }
-        velocity_star = velocity + increments["gravity"] + increments["viscosity"]
+        velocity_star = state.velocity + increments["gravity"] + increments["viscosity"]
         position_star = jnp.where(fluid2, state.position + dt * velocity_star, state.position)
         if self.motion is not None:  # moving walls: prescribed position and velocity at t^{k+1}
             moving2 = state.moving[:, None]
             shift = (self.motion.displacement(time_next) - self.motion.displacement(state.time)).astype(self.dtype)
             position_star = jnp.where(moving2, state.position + shift, position_star)
             velocity_star = jnp.where(moving2, self.motion.velocity(time_next).astype(self.dtype), velocity_star)
+        return velocity_star, position_star, increments
 
-        if s.collision:
-            # the collision acts only on pairs closer than collision_distance l0 (all of them
-            # in the packed copies), which a settled flow has none of (the dam break: one
-            # step in its first 200), so it runs, and the pairs at r* are packed again, only
-            # when one is there or the list is rebuilt at the moved positions
-            packed = self._packed_pairs(position_star, nbrs.idx)
-            pr_col = packed[0]  # within max(re_pnd, re_grad) >= 1.5 l0 > collision_distance l0 (Config)
-            close = jnp.any(pr_col.within(c.collision_distance * l0))
-            dv = increments["collision"] = jax.lax.cond(
-                close, lambda: self._collision(pr_col, velocity_star, kind), lambda: jnp.zeros_like(velocity_star))
-            velocity_star = velocity_star + dv
-            position_star = position_star + dt * dv
-            nbrs_star = self.search.update(position_star, nbrs)
-            packed = jax.lax.cond(close | neighbours.rebuilt(nbrs, nbrs_star),
-                                  lambda: self._packed_pairs(position_star, nbrs_star.idx), lambda: packed)
-            nbrs = nbrs_star
-        else:
+    def _pairs_at_star(self, state: State, nbrs, velocity_star, position_star, increments: dict, dt):
+        """The neighbour list at ``r*`` and its packed pairs, after the collision model
+        (:mod:`mpsjax.schemes.collision`) where it is on."""
+        c = self.config
+        if not c.schemes.collision:
             nbrs = self.search.update(position_star, nbrs)
-            packed = self._packed_pairs(position_star, nbrs.idx)
+            return nbrs, self._packed_pairs(position_star, nbrs.idx), velocity_star, position_star
+        # the collision acts only on pairs closer than collision_distance l0 (all of them
+        # in the packed copies), which a settled flow has none of (the dam break: one
+        # step in its first 200), so it runs, and the pairs at r* are packed again, only
+        # when one is there or the list is rebuilt at the moved positions
+        packed = self._packed_pairs(position_star, nbrs.idx)
+        pr_col = packed[0]  # within max(re_pnd, re_grad) >= 1.5 l0 > collision_distance l0 (Config)
+        close = jnp.any(pr_col.within(c.collision_distance * self.l0))
+        dv = increments["collision"] = jax.lax.cond(
+            close, lambda: collision.collision_velocity(pr_col, velocity_star, state.kind,
+                                                         c.collision_distance * self.l0, c.restitution),
+            lambda: jnp.zeros_like(velocity_star))
+        velocity_star = velocity_star + dv
+        position_star = position_star + dt * dv
+        nbrs_star = self.search.update(position_star, nbrs)
+        packed = jax.lax.cond(close | neighbours.rebuilt(nbrs, nbrs_star),
+                              lambda: self._packed_pairs(position_star, nbrs_star.idx), lambda: packed)
+        return nbrs_star, packed, velocity_star, position_star
 
-        # 3. at r*: the pairs within re_pnd/re_grad (ps) and within re_lap (ps_lap), packed
-        ps, ps_lap, crowded = packed
-        list_overflow = nbrs.did_buffer_overflow
-        nbrs = neighbours.flag_overflow(nbrs, jnp.any(crowded))  # a rollout's one overflow flag
-        n_star = operators.number_density(self._weights(ps, re_pnd))
-        surface = self._surface(ps_lap, n_star, kind)
+    def _solve_pressure(self, state: State, ps, ps_lap, velocity_star, position_star, n_star, surface, ecs_error,
+                        params: Params, dt):
+        """The PPE's source (:mod:`~mpsjax.schemes.hs`, :mod:`~mpsjax.schemes.ecs`), its
+        operator (the Laplacian of :mod:`~mpsjax.schemes.hl`, or the projection's
+        ``D M D^T`` of :mod:`~mpsjax.schemes.projection`) and the preconditioned CG solve.
+        Returns ``(p, p_solved, solve_info, coarse_levels)``: ``p`` clamped where the
+        clamp is on, ``p_solved`` CG's own solution."""
+        c, s = self.config, self.config.schemes
+        rho, n0 = self.rho, self.ref_pnd.n0
+        re_pnd = c.re_pnd * self.l0
+        non_dummy = state.kind != DUMMY
         unknown = non_dummy & ~surface
-
-        # 4. PPE
-        def pnd_source(relaxation):  # the standard source, -gamma (rho/dt^2)(n* - n0)/n0
-            return -relaxation * (rho / dt**2) * (n_star - n0) / n0
-
         if s.hs:
             dw_over_r = self._weights(ps, re_pnd, kernels.weight_derivative_over_r)
-            rate = operators.density_rate(ps, velocity_star, dw_over_r)
-            source = -(rho / (n0 * dt)) * rate
+            source, _ = hs.hs_source(ps, velocity_star, dw_over_r, n0, rho, dt)
             if s.mixed_source:
-                source = source + pnd_source(params.mixed_relaxation)
+                source = source + hs.pnd_source(n_star, n0, rho, dt, params.mixed_relaxation)
         else:
-            source = pnd_source(params.relaxation)
+            source = hs.pnd_source(n_star, n0, rho, dt, params.relaxation)
         if s.ecs:
-            ecs = jnp.abs(error_k) * rate_k + jnp.abs(rate_k) * error_k
-            source = source - params.ecs_scale * (rho / (n0 * dt)) * ecs
+            source = source - ecs.ecs_compensation(*ecs_error, n0, rho, dt, params.ecs_scale)
         if s.ppe == "projection":
             # D M D^T p / (kappa n0)^2 = (rho/(kappa n0 dt)) D u* = -S/kappa with the HS source S;
             # no compressibility term (it would make the projection inexact); the compact
@@ -478,9 +411,8 @@ class Model:
             # in the range of G (measured: a tank at rest held at 0.70 rho g H); the multigrid
             # smooths with the operator solved (multigrid.Multigrid.build)
             kappa = self.ref_pnd.kappa
-            unknown = ~surface
-            coefficient = self._laplacian_coefficient(ps_lap, None)
-            operator = projection.assemble(ps, dw_over_r, fluid, unknown, kappa * n0, coefficient,
+            operator = projection.assemble(ps, dw_over_r, state.kind == FLUID, ~surface, kappa * n0,
+                                           self._laplacian_coefficient(ps_lap, None),
                                            params.projection_stabilisation, laplacian_j=ps_lap.j)
             laplacian_operator, unknown = operator.laplacian, operator.unknown
             # incremental: solve the stabilised operator for the change of pressure, p = p^k + dp,
@@ -512,19 +444,23 @@ class Model:
             mg = multigrid.Multigrid.build(self.coarse_grids, laplacian_operator, position_star, smoother=operator,
                                            coarse=coarse_levels)  # None: built for this step alone
         p, solve_info = pressure.solve(operator, rhs, guess, c.cg_tol, c.cg_maxiter, c.cg_preconditioner, mg)
-        p = jnp.where(unknown, offset + p, 0.0)
+        p_solved = jnp.where(unknown, offset + p, 0.0)
+        p = jnp.maximum(p_solved, 0.0) if s.clamp_negative else p_solved
+        return p, p_solved, solve_info, coarse_levels
 
-        # 5. corrector (with the clamped pressure)
+    def _correct(self, state: State, ps, p, p_solved, surface, velocity_star, position_star, increments: dict, dt):
+        """``u = u* - (dt/rho) <grad p>``, ``r = r* + dt (u - u*)`` (fluid); the budget's
+        split of the correction (p_j - p_i part, p_min's rest, the clamp's change) and the
+        pressure force on the moving walls. Returns ``(u, r, wall_force or None)``."""
+        c, s = self.config, self.config.schemes
+
         def correction(p, difference_only=False):
-            grad = self._pressure_gradient(ps, p, kind, surface, difference_only)
-            return jnp.where(fluid2, -(dt / rho) * grad, 0.0)
+            grad = self._pressure_gradient(ps, p, state.kind, surface, difference_only)
+            return jnp.where((state.kind == FLUID)[:, None], -(dt / self.rho) * grad, 0.0)
 
-        p_solved = p
-        if s.clamp_negative:
-            p = jnp.maximum(p, 0.0)
-        du = correction(p)
-        increments["pressure"] = du
-        if c.budget:  # split: p_j - p_i part, p_min part p_i - p_hat_i, clamp's change
+        du = increments["pressure"] = correction(p)
+        wall_force = None
+        if c.budget:
             solved = correction(p_solved) if s.clamp_negative else du
             if s.gradient == "pmin":
                 increments["pressure"] = correction(p_solved, difference_only=True)
@@ -535,104 +471,46 @@ class Model:
                 increments["clamp"] = du - solved
             if self.motion is not None:
                 wall_force = self._pressure_force_on_walls(ps, p, state.moving)
-        velocity_new = velocity_star + du
-        position_new = position_star + dt * du
+        return velocity_star + du, position_star + dt * du, wall_force
 
-        # 6. DS (stabilisation.py): a displacement, with the velocity delta r / dt (ds_form
-        # "velocity") or with the close pairs' approach velocity removed ("position", dt-consistent)
-        displacements = {}  # mechanisms whose position change is not dt x their velocity change
+    def _after_correction(self, state: State, ps, nbrs, velocity, position, surface, increments: dict,
+                          params: Params, dt):
+        """DS (:mod:`~mpsjax.schemes.stabilisation`: a displacement, with the velocity
+        ``delta r / dt`` for ``ds_form="velocity"`` or with the close pairs' approach
+        velocity removed for ``"position"``, dt-consistent) and shifting
+        (:mod:`~mpsjax.schemes.shifting`). Returns ``(u, r, displacements)``, the last the
+        position changes that are not ``dt`` times a velocity change (for the budget)."""
+        c, s = self.config, self.config.schemes
+        l0, kind = self.l0, state.kind
+        displacements = {}
         if s.ds:
-            delta = stabilisation.ds_displacement(ps, position_new, kind, params.ds_strength,
-                                                  params.ds_threshold * l0, self.ref_pnd.n0)
+            delta = stabilisation.ds_displacement(ps, position, kind, params.ds_strength, params.ds_threshold * l0,
+                                                  self.ref_pnd.n0)
             if s.ds_form == "velocity":
                 increments["ds"] = delta / dt
-                velocity_new = velocity_new + delta / dt
+                velocity = velocity + delta / dt
             else:
-                dv = increments["ds"] = stabilisation.ds_contact_velocity(ps, position_new, velocity_new, kind,
+                dv = increments["ds"] = stabilisation.ds_contact_velocity(ps, position, velocity, kind,
                                                                           params.ds_threshold * l0)
-                velocity_new = velocity_new + dv
+                velocity = velocity + dv
                 displacements["ds"] = delta - dt * dv
-            position_new = position_new + delta
-
-        # 7. shifting
+            position = position + delta
         if s.shifting:
-            shift, dv = self._shifting(operators.pairs(position_new, nbrs.idx), velocity_new, kind, surface, params, dt)
+            move, dv = shifting.shift(operators.pairs(position, nbrs.idx), velocity, kind, surface,
+                                      params.shifting_coefficient, dt, kernel=s.kernel, l0=l0,
+                                      re_pnd=c.re_pnd * l0, re_lap=c.re_lap * l0, re_grad=c.re_grad * l0,
+                                      n0_pnd=self.ref_pnd.n0, n0_grad=self.ref_grad.n0,
+                                      shifting_max=c.shifting_max)
             increments["shifting"] = dv
-            displacements["shifting"] = shift - dt * dv
-            velocity_new = velocity_new + dv
-            position_new = position_new + shift
-
-        new_state = State(position=position_new, velocity=velocity_new, pressure=p, kind=kind,
-                          time=time_next, step=state.step + 1, moving=state.moving, coarse_levels=coarse_levels,
-                          solved_pressure=p_solved if self._keeps_solved_pressure else None)
-        budget = None
-        if c.budget:
-            budget = self._budget(state, new_state, increments, wall_force if self.motion is not None else None,
-                                  displacements)
-        rebuilt = neighbours.rebuilt(start_nbrs, nbrs)  # at r^k or at r*
-        info = self._info(new_state, dt, solve_info, surface, rebuilt, list_overflow,
-                          crowded, budget)
-        return new_state, nbrs, info
+            displacements["shifting"] = move - dt * dv
+            velocity = velocity + dv
+            position = position + move
+        return velocity, position, displacements
 
     @property
     def budget_names(self) -> tuple[str, ...]:
         """The mechanisms of the energy budget, in the order of :attr:`StepInfo.budget`."""
-        s = self.config.schemes
-        return (("gravity", "viscosity") + (("collision",) if s.collision else ()) + ("pressure",)
-                + (("p_min",) if s.gradient == "pmin" else ()) + (("clamp",) if s.clamp_negative else ())
-                + (("ds",) if s.ds else ()) + (("shifting",) if s.shifting else ())
-                + (("wall_motion",) if self.motion is not None else ()))
-
-    def _budget(self, old: State, new: State, increments: dict, wall_force=None,
-                displacements=None) -> Float[Array, " m"]:
-        """Mechanical energy each mechanism adds in this step (J/m), summing exactly to
-        ``Delta(E_k + E_p)``.
-
-        The velocity update is a sum of increments ``du = sum_m du_m``: gravity,
-        viscosity, collision, pressure (the gradient of the solved pressure with the
-        numerator ``p_j - p_i``), p_min (the rest of the p_min numerator,
-        ``p_i - p_hat_i``, a repulsion that is zero for a linear field), clamp (the
-        change of the correction when ``p < 0`` is set to 0), DS. Mechanism ``m`` does the work
-        ``W_m = m_p sum_i u_bar_i . du_m,i`` with ``u_bar = (u^k + u^{k+1})/2``, so that
-        ``sum_m W_m = Delta E_k`` exactly, whatever the order of the updates. (Charging
-        each increment at the velocity it was applied to instead splits one step into
-        large opposite transfers: in water at rest, gravity adds and the pressure
-        removes ``m_p g^2 dt^2 / 2`` per particle per step.) Every position update of
-        the step is the velocity update times ``dt`` (``r^{k+1} = r^k + dt u^{k+1}``),
-        so ``Delta E_p = m_p g dt sum_i v_i^{k+1}`` and gravity is charged
-        ``W_g + Delta E_p = (m_p g dt / 2) sum_i (v_i^{k+1} - v_i^k)``: the energy error
-        of the symplectic-Euler exchange with the potential energy, which telescopes to
-        ``g dt/2`` times the change of vertical momentum (bounded). Shifting and the
-        position form of DS break this (their displacement has no velocity; shifting's
-        Taylor velocity correction ``delta u`` moves nothing): for each, the part of its
-        displacement that is not ``dt`` times its velocity change, ``displacements[m]``,
-        lifts the water by ``m_p g sum_i delta y_i``, charged to ``m`` (so gravity keeps
-        the form above).
-
-        Moving walls: ``wall_motion`` is the work the walls do on the water,
-        ``-F . U_bar dt`` with ``F`` the pressure force on them
-        (:meth:`_pressure_force_on_walls`) and ``U_bar`` their mean velocity over the
-        step (zero for a wall at rest). The water receives it through the pressure
-        correction, so it is taken out of ``pressure`` (which keeps the rest: the
-        numerical work of the pressure inside the water) and the sum still closes.
-        (Viscous and collision forces of the walls are left in those terms.)
-        """
-        fluid = (new.kind == FLUID)[:, None]
-        u_bar = jnp.where(fluid, 0.5 * (old.velocity + new.velocity), 0.0)
-        work = {name: self.mass * jnp.sum(u_bar * du) for name, du in increments.items()}
-        potential_change = (diagnostics.potential_energy(new.position, new.kind == FLUID, self.mass, self.g)
-                            - diagnostics.potential_energy(old.position, old.kind == FLUID, self.mass, self.g))
-        work["gravity"] = work["gravity"] + potential_change
-        for name, displacement in (displacements or {}).items():
-            lift = self.mass * self.g * jnp.sum(displacement[:, 1])
-            work["gravity"] = work["gravity"] - lift
-            work[name] = work[name] + lift
-        if wall_force is not None:
-            moving = old.moving[:, None]
-            wall_velocity = jnp.sum(jnp.where(moving, 0.5 * (old.velocity + new.velocity), 0.0), axis=0) / jnp.sum(moving)
-            work["wall_motion"] = -jnp.dot(wall_velocity, wall_force) * (new.time - old.time)
-            work["pressure"] = work["pressure"] - work["wall_motion"]
-        return jnp.stack([work[name] for name in self.budget_names])
+        return mechanism_names(self.config.schemes, self.motion is not None)
 
     def _info(self, st: State, dt, solve_info, surface, rebuilt, overflow, crowded, budget=None) -> StepInfo:
         fluid = st.kind == FLUID

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from mpsjax import Config, Model, Params, Scene, Schemes, kernels, operators, pressure
+from mpsjax.schemes import shifting
 
 L0 = 0.01
 
@@ -229,7 +230,11 @@ def _shift_of_block(displace_centre: float = 0.0):
     pr = operators.pairs(position, nbrs.idx)
     n = operators.number_density(model._weights(pr, model.config.re_pnd * L0))
     surface = model._surface(pr, n, kind)
-    shift, du = model._shifting(pr, velocity, kind, surface, Params(), 1e-3)
+    c = model.config
+    shift, du = shifting.shift(pr, velocity, kind, surface, Params().shifting_coefficient, 1e-3,
+                               kernel=c.schemes.kernel, l0=L0, re_pnd=c.re_pnd * L0, re_lap=c.re_lap * L0,
+                               re_grad=c.re_grad * L0, n0_pnd=model.ref_pnd.n0, n0_grad=model.ref_grad.n0,
+                               shifting_max=c.shifting_max)
     return np.asarray(shift), np.asarray(du), centre
 
 

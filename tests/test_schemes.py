@@ -76,13 +76,13 @@ def _trace(schemes):
 
 
 def _entry_points():
-    from mpsjax import Model, kernels, operators
-    from mpsjax.schemes import stabilisation
+    from mpsjax import kernels, operators
+    from mpsjax.schemes import collision, shifting, stabilisation
 
     # the function only the switch calls (looked up at call time, so a patch reaches it)
     return {"hl": (kernels, "higher_order_laplacian_kernel"), "gc": (operators, "moment_matrix"),
-            "ds": (stabilisation, "ds_displacement"), "shifting": (Model, "_shifting"),
-            "collision": (Model, "_collision"), "hs": (operators, "density_rate")}
+            "ds": (stabilisation, "ds_displacement"), "shifting": (shifting, "shift"),
+            "collision": (collision, "collision_velocity"), "hs": (operators, "density_rate")}
 
 
 class _Traced(Exception):
