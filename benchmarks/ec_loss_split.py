@@ -43,7 +43,7 @@ def run(dx: float, dt: float, t_end: float, kernel: str, lattice: str, preset: s
 
     import mpsjax
     from mpsjax import operators
-    from mpsjax.step import DUMMY, FLUID, Model
+    from mpsjax.step import FLUID, Model
 
     scene = mpsjax.scenes.build("standing-wave", dx=dx, lattice=lattice)
     schemes = mpsjax.Schemes.parse(preset, kernel=kernel)

@@ -15,18 +15,19 @@ docs/numerics.md ("Precision") says where float32 is measured to be enough.
 
 __version__ = "0.1.0"
 
-from . import kernels, operators, scenes, theory
+from . import kernels, operators, scenes, schemes, theory
 from .config import PRESETS, Config, ConfigError, Params, Schemes
 from .scene import Gauge, PressureProbe, Scene, lattice, tank
 from .simulation import Run, SimulationError, simulate
-from .step import Model, State, StepInfo
+from .state import State, Step, StepInfo
+from .step import Model
 from .rollouts import Rollout, Trajectory, ensemble, rollout, stack_params
 from .calibration import Calibration, calibrate
 from .runtime import configure_jax
 
 __all__ = [
     "Calibration", "Config", "ConfigError", "Gauge", "Model", "PRESETS", "Params", "PressureProbe",
-    "Rollout", "Run", "Scene", "Schemes", "SimulationError", "State", "StepInfo", "Trajectory",
-    "calibrate", "configure_jax", "ensemble", "kernels", "lattice", "operators", "rollout", "scenes", "simulate",
+    "Rollout", "Run", "Scene", "Schemes", "SimulationError", "State", "Step", "StepInfo", "Trajectory",
+    "calibrate", "configure_jax", "ensemble", "kernels", "lattice", "operators", "rollout", "scenes", "schemes", "simulate",
     "stack_params", "tank", "theory",
 ]

@@ -35,7 +35,8 @@ from .config import Config, ConfigError, Params
 from .operators import FLUID
 from .scene import Scene
 from .simulation import CFL, CG_FAILED, NONFINITE, OK, OUT_OF_DOMAIN, OVERFLOW, REASONS, SimulationError, validate
-from .step import Model, State, StepInfo
+from .state import State, StepInfo
+from .step import Model
 
 
 class Trajectory(eqx.Module):

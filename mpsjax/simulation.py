@@ -35,7 +35,8 @@ import numpy as np
 from . import io
 from .config import Config, ConfigError, Params
 from .scene import Scene
-from .step import Model, State, StepInfo
+from .state import State, StepInfo
+from .step import Model
 
 GROWTH = 1.15
 """Least growth of the neighbour capacity, or of a packed copy's slots, on an overflow

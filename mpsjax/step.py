@@ -31,60 +31,18 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
-from . import diagnostics, kernels, multigrid, neighbours, operators, pressure
+from . import kernels, multigrid, neighbours, operators, pressure
 from .budget import energy_budget, mechanism_names
 from .schemes import collision, ecs, gc, gradients, hl, hs, projection, shifting, stabilisation
 from .config import X64_OFF, Config, ConfigError, Params
-from .operators import DIM, DUMMY, FLUID
+from .operators import DUMMY, FLUID
 from .scene import Scene
-
-
-class State(eqx.Module):
-    """Particle state at the start of a step."""
-
-    position: Float[Array, "n 2"]
-    velocity: Float[Array, "n 2"]
-    pressure: Float[Array, " n"]
-    kind: Int[Array, " n"]
-    time: Float[Array, ""]
-    step: Int[Array, ""]
-    moving: Bool[Array, " n"] | None = None  # particles following Model.motion (None: no motion)
-    coarse_levels: multigrid.CoarseLevels | None = None  # the multigrid's, kept between steps (None: not kept)
-    solved_pressure: Float[Array, " n"] | None = None  # CG's solution before the clamp: the next solve's start
-
-
-class StepInfo(eqx.Module):
-    """What one step reports (scalars unless noted); checked on the host per chunk."""
-
-    time: Float[Array, ""]
-    dt: Float[Array, ""]
-    kinetic: Float[Array, ""]
-    potential: Float[Array, ""]
-    cg_iterations: Int[Array, ""]
-    cg_residual: Float[Array, ""]
-    courant: Float[Array, ""]
-    max_speed: Float[Array, ""]
-    surface_particles: Int[Array, ""]
-    rebuilt: Bool[Array, ""]
-    overflow: Bool[Array, ""]  # the neighbour list ran out of slots
-    crowded: Bool[Array, " 2"]  # its packed copies (near, Laplacian) ran out of slots
-    nonfinite: Bool[Array, ""]
-    out_of_domain: Bool[Array, ""]
-    gauges: Float[Array, " g"]
-    probes: Float[Array, " q"]
-    budget: Float[Array, " m"]  # energy added per mechanism (Model.budget_names), or empty
-
-    @property
-    def out_of_slots(self) -> Bool[Array, "..."]:
-        """The list or a packed copy ran out of slots: the step summed over truncated pairs
-        and is void (batched infos, e.g. a scan's, give one flag per step)."""
-        return self.overflow | jnp.any(self.crowded, axis=-1)
+from .state import State, StepInfo, step_info
 
 
 @dataclasses.dataclass(frozen=True)
@@ -513,35 +471,8 @@ class Model:
         return mechanism_names(self.config.schemes, self.motion is not None)
 
     def _info(self, st: State, dt, solve_info, surface, rebuilt, overflow, crowded, budget=None) -> StepInfo:
-        fluid = st.kind == FLUID
-        speed = jnp.sqrt(jnp.max(jnp.where(fluid, jnp.sum(st.velocity**2, axis=1), 0.0)))
-        finite = jnp.all(jnp.isfinite(st.position)) & jnp.all(jnp.isfinite(st.velocity)) & jnp.all(jnp.isfinite(st.pressure))
-        lo = jnp.asarray(self.domain_lo, st.position.dtype)
-        hi = jnp.asarray(self.domain_hi, st.position.dtype)
-        outside = jnp.any((st.position < lo) | (st.position > hi))
-        gauges = [
-            diagnostics.surface_height(st.position, fluid, self.l0, gg.x,
-                                       jnp.arange(gg.y_lo, gg.y_hi + 1e-12, 0.5 * self.l0, dtype=st.position.dtype),
-                                       gg.normalisation) - gg.reference
-            for gg in self.gauges
-        ]
-        in_ppe = st.kind != DUMMY
-        probes = [diagnostics.probe_pressure(st.position, st.pressure, in_ppe,
-                                             jnp.asarray([pp.x, pp.y], st.position.dtype), self.l0)
-                  for pp in self.probes]
-        return StepInfo(
-            time=st.time, dt=dt,
-            kinetic=diagnostics.kinetic_energy(st.velocity, fluid, self.mass),
-            potential=diagnostics.potential_energy(st.position, fluid, self.mass, self.g),
-            cg_iterations=solve_info.iterations, cg_residual=solve_info.residual,
-            courant=speed * dt / self.l0, max_speed=speed,
-            surface_particles=jnp.sum(surface & fluid),
-            rebuilt=rebuilt, overflow=overflow, crowded=crowded,
-            nonfinite=~finite, out_of_domain=outside,
-            gauges=jnp.stack(gauges) if gauges else jnp.zeros((0,), st.position.dtype),
-            probes=jnp.stack(probes) if probes else jnp.zeros((0,), st.position.dtype),
-            budget=budget if budget is not None else jnp.zeros((0,), st.position.dtype),
-        )
+        return step_info(st, dt, self.mass, self.g, self.l0, self.domain_lo, self.domain_hi, self.gauges,
+                         self.probes, solve_info, surface, rebuilt, overflow, crowded, budget)
 
     # ------------------------------------------------------------------ time step
 

@@ -94,17 +94,21 @@ def gradient_case() -> dict[str, np.ndarray]:
 
 
 def machine() -> str:
+    """The CPU model, a digest of its feature flags (XLA's code, and so its rounding,
+    depends on them: "AMD EPYC" names several generations) and the jax version."""
+    import hashlib
+
     import jax
 
-    from mpsjax import __version__  # noqa: F401  (the package must import)
-
-    cpu = platform.processor() or platform.machine()
+    cpu, flags = platform.processor() or platform.machine(), ""
     try:
         with open("/proc/cpuinfo") as f:
-            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
+            info = f.read().splitlines()
+        cpu = next(line.split(":", 1)[1].strip() for line in info if line.startswith("model name"))
+        flags = next(line.split(":", 1)[1].strip() for line in info if line.startswith("flags"))
     except (OSError, StopIteration):
         pass
-    return f"{cpu} | jax {jax.__version__}"
+    return f"{cpu} | flags {hashlib.sha1(flags.encode()).hexdigest()[:10]} | jax {jax.__version__}"
 
 
 def everything(only: str = "") -> dict[str, np.ndarray]:

@@ -3,7 +3,6 @@ docs/benchmarks.md section 2)."""
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 

@@ -1,0 +1,48 @@
+"""The step reproduces its recorded runs (tests/step_cases.py, tests/data/step_reference.npz).
+
+The record was written before the step became a composition of scheme modules (issue 44);
+a refactor must leave every array equal to the last bit on the CPU and jax version that
+wrote it (``machine`` in the record). Elsewhere XLA's code generation may round
+differently, so the check is then to 1e-9 relative over these 12-step runs (round-off of
+float64 grows to ~1e-12 over them here; float32 cases to 1e-4). A change of the physics
+rewrites the record on purpose: ``python tests/step_cases.py --record``.
+"""
+
+import numpy as np
+import pytest
+
+import step_cases
+
+FAST = ["wave/MPS-HS-HL-ECS-GC-DS", "wave/EC", "wave/budget", "piston/default"]
+
+
+@pytest.fixture(scope="module")
+def record():
+    return np.load(step_cases.RECORD)
+
+
+def _check(record, name: str, arrays: dict) -> None:
+    exact = str(record["machine"]) == step_cases.machine()
+    for field, value in arrays.items():
+        expected = record[f"{name}:{field}"]
+        if exact or field == "cg_iterations":
+            np.testing.assert_array_equal(value, expected, err_msg=f"{name}:{field}")
+        else:
+            rtol = 1e-4 if value.dtype == np.float32 else 1e-9
+            np.testing.assert_allclose(value, expected, rtol=rtol, atol=rtol * np.max(np.abs(expected)),
+                                       err_msg=f"{name}:{field}")
+
+
+@pytest.mark.parametrize("name", FAST)
+def test_a_run_reproduces_its_record(record, name):
+    _check(record, name, step_cases.run_case(name))
+
+
+@pytest.mark.slow  # every variant: ~4 min on 2 cores (docs/development.md)
+@pytest.mark.parametrize("name", [n for n in step_cases.cases() if n not in FAST])
+def test_every_variant_reproduces_its_record(record, name):
+    _check(record, name, step_cases.run_case(name))
+
+
+def test_a_rollout_gradient_reproduces_its_record(record):
+    _check(record, "gradient", step_cases.gradient_case())
