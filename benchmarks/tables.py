@@ -284,21 +284,21 @@ def lattice_stability() -> str:
 def ec_tank() -> str:
     """`EC`'s tank at rest (benchmarks/lattice_stability.py --tank): kernel x lattice x dx."""
     data = _load("lattice_stability.json")
-    rows = sorted(data.get("tank", []), key=lambda r: (-r["dx"], r["kernel"], r["lattice"]))
+    rows = sorted(data.get("tank", []), key=lambda r: (-r["dx"], -r["dt"], r["kernel"], r["lattice"]))
     if not rows:
         return "(no runs)"
-    lines = ["| dx (m) | kernel | lattice | max E_k / mgH after 0.5 s | growth over the last 5 s (1/s) | "
-             "E_p change (J/m) | CG | wall (s) |", "|---|---|---|---|---|---|---|---|"]
+    lines = ["| dx (m) | dt (s) | kernel | lattice | max E_k / mgH after 0.5 s | growth over the last 5 s (1/s) | "
+             "E_p change (J/m) | CG | wall (s) |", "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if r["status"] != "completed":
-            lines.append(f"| {r['dx']:g} | {r['kernel']} | {r['lattice']} | {_failure(r.get('error', 'failed'))} "
-                         f"| - | - | - | {r['wall_s']:.0f} |")
+            lines.append(f"| {r['dx']:g} | {r['dt']:g} | {r['kernel']} | {r['lattice']} | "
+                         f"{_failure(r.get('error', 'failed'))} | - | - | - | {r['wall_s']:.0f} |")
             continue
-        lines.append(f"| {r['dx']:g} | {r['kernel']} | {r['lattice']} | {r['max_ek_after_0p5_over_mgh']:.2g} | "
+        lines.append(f"| {r['dx']:g} | {r['dt']:g} | {r['kernel']} | {r['lattice']} | "
+                     f"{r['max_ek_after_0p5_over_mgh']:.2g} | "
                      f"{r['growth_rate']:+.2f} | {r['potential_change']:+.3g} | {r['cg_iterations_mean']:.0f} | "
                      f"{r['wall_s']:.0f} |")
-    dts = sorted({r["dt"] for r in rows})
-    return ("\n".join(lines) + f"\n\n(dt {', '.join(f'{d:g}' for d in dts)} s, {rows[0]['t_end']:g} s, float64; "
+    return ("\n".join(lines) + f"\n\n({rows[0]['t_end']:g} s, float64; "
             f"{_stamp(data, rows)[1:]}; `python benchmarks/lattice_stability.py --tank`")
 
 
