@@ -111,29 +111,30 @@ def run_case(case: str, preset: str, dx: float, dt: float, t_end: float) -> dict
             row["wall_s"] = time.perf_counter() - start
             row["cpu_steal"] = steal_fraction(counters)
         metrics = report.report(path) if case == "standing-wave" else {}
-    steps = run.steps
-    row["cg_iterations_mean"] = float(np.mean(steps["cg_iterations"]))
-    fluid = scene.kind == 0
-    mass = scene.rho * dx**2
-    if case == "standing-wave":
-        for key in ("fit_3T_decay_rate", "rms_error_3T", "energy_retention_profile", "settling_over_l0",
-                    "fit_3T_frequency_ratio"):
-            row[key] = metrics.get(key)
-        row["loss"] = metrics.get("fit_3T_decay_rate")
-    elif case == "hydrostatic":
-        height = float(scene.info["surface_height"])
-        row["loss"] = float(np.max(steps["kinetic"])) / (mass * fluid.sum() * scene.g * height)
-    else:
-        ke = steps["kinetic"]
-        ke0 = 0.5 * mass * float(np.sum(scene.velocity[fluid] ** 2))
-        row["kinetic_retention"] = float(ke[-1] / ke0)
-        row["loss"] = -math.log(max(row["kinetic_retention"], 1e-300)) / t_end
-        a, b = ellipse_axes(t_end)
-        p = run.frames["position"][-1][fluid]
-        outside = (p[:, 0] / (a + dx)) ** 2 + (p[:, 1] / (b + dx)) ** 2 > 1.0
-        row["scattered"] = float(np.mean(outside))
-        row["semi_axis_error"] = float(np.max(np.abs(p[:, 0])) / a - 1.0)
-    return row
+        # the run reads its frames from the file: everything below stays inside the folder's life
+        steps = run.steps
+        row["cg_iterations_mean"] = float(np.mean(steps["cg_iterations"]))
+        fluid = scene.kind == 0
+        mass = scene.rho * dx**2
+        if case == "standing-wave":
+            for key in ("fit_3T_decay_rate", "rms_error_3T", "energy_retention_profile", "settling_over_l0",
+                        "fit_3T_frequency_ratio"):
+                row[key] = metrics.get(key)
+            row["loss"] = metrics.get("fit_3T_decay_rate")
+        elif case == "hydrostatic":
+            height = float(scene.info["surface_height"])
+            row["loss"] = float(np.max(steps["kinetic"])) / (mass * fluid.sum() * scene.g * height)
+        else:
+            ke = steps["kinetic"]
+            ke0 = 0.5 * mass * float(np.sum(scene.velocity[fluid] ** 2))
+            row["kinetic_retention"] = float(ke[-1] / ke0)
+            row["loss"] = -math.log(max(row["kinetic_retention"], 1e-300)) / t_end
+            a, b = ellipse_axes(t_end)
+            p = run.frames["position"][-1][fluid]
+            outside = (p[:, 0] / (a + dx)) ** 2 + (p[:, 1] / (b + dx)) ** 2 > 1.0
+            row["scattered"] = float(np.mean(outside))
+            row["semi_axis_error"] = float(np.max(np.abs(p[:, 0])) / a - 1.0)
+        return row
 
 
 def plot(rows: list[dict], path: str) -> None:

@@ -229,6 +229,79 @@ class _DeferredInterrupt:
             signal.signal(signal.SIGINT, self.previous)
 
 
+def _open_output(scene: Scene, config: Config, params: Params, model: Model, state: State, out, resume,
+                 budget_names) -> tuple[io.RunWriter | None, State, str | None]:
+    """The run's writer (None for an in-memory run), its start state (the last frame of
+    ``resume``, if given) and its file: a new ``out`` with the frame at t = 0, or
+    ``resume`` (first copied to ``out`` when they differ) cut after its last frame."""
+    writer = None
+    if resume is not None and out is not None and os.path.abspath(out) != os.path.abspath(resume):
+        io.check_run_file(resume, scene.name)
+        if os.path.exists(out):
+            raise ConfigError("out", f"{out} exists; to continue {resume} into another file, name a new one")
+        shutil.copyfile(resume, out)
+        resume = out
+    if resume is not None:
+        frame = io.last_frame(resume, scene.name)
+        state = state_at_frame(state, frame, model.dtype)
+        writer = io.RunWriter(resume, scene, config, params, resume=True, budget_names=budget_names)
+        writer.truncate_after(frame["time"])
+    elif out is not None:
+        writer = io.RunWriter(out, scene, config, params, budget_names=budget_names)
+        writer.write_frame(0.0, 0, scene.position, scene.velocity, np.zeros(scene.n))
+        writer.flush()
+    return writer, state, resume or out
+
+
+def _output_times(config: Config) -> list[float]:
+    """The frame times: every ``output_every`` to ``t_end``, and ``t_end`` itself."""
+    n_outputs = int(round(config.t_end / config.output_every))
+    times = [min(config.output_every * (k + 1), config.t_end) for k in range(n_outputs)]
+    if not times or times[-1] < config.t_end - 1e-12:
+        times.append(config.t_end)
+    return times
+
+
+class _Chunks:
+    """The compiled chunks of one run (one per neighbour capacity and packed-slot sizes)
+    and the neighbour list they carry; a chunk that runs out of slots is redone from its
+    start with the list and the packed lists grown (:func:`fit_packed_slots`)."""
+
+    def __init__(self, model: Model, state: State, capacity: int | None, buffer: int):
+        self.nbrs = model.allocate(state, capacity)
+        self.model = dataclasses.replace(model, packed=fit_packed_slots(model, state, self.nbrs))
+        self.buffer = buffer
+        self.compiled: dict[tuple, Any] = {}
+        self.stats = {"reallocations": 0, "compile_time_s": 0.0, "capacity": int(self.nbrs.max_occupancy),
+                      "packed_slots": self.model.packed}
+
+    def run(self, state: State, params: Params, t_target: float):
+        """Steps from ``state`` towards ``t_target``: ``(new state, records, count, status)``;
+        the list moves on with the state (``self.nbrs``)."""
+        while True:
+            key = int(self.nbrs.max_occupancy), self.model.packed
+            args = (state, self.nbrs, params, jnp.asarray(t_target, state.time.dtype))
+            if key not in self.compiled:
+                t0 = _time.perf_counter()
+                self.compiled[key] = _chunk_fn(self.model, self.buffer).lower(*args).compile()
+                self.stats["compile_time_s"] += _time.perf_counter() - t0
+            new_state, new_nbrs, records, count, status = self.compiled[key](*args)
+            status, count = int(status), int(count)
+            if status != OVERFLOW:
+                self.nbrs = new_nbrs
+                return new_state, records, count, status
+            failed_step = jax.tree_util.tree_map(lambda a: np.asarray(a[count - 1]), records)
+            if failed_step.overflow:
+                # the count at the chunk's start times capacity_multiplier, and at least
+                # 15 % more slots than before: every pair sum runs over all slots, so
+                # the old 1.5x (45 -> 68 at dx 0.01 m, where 55 hold) cost ~20 % per step
+                self.nbrs = self.model.allocate(state, int(math.ceil(GROWTH * self.nbrs.max_occupancy)))
+            packed = fit_packed_slots(self.model, state, self.nbrs, failed_step.crowded)
+            self.model = dataclasses.replace(self.model, packed=packed)
+            self.stats.update(reallocations=self.stats["reallocations"] + 1, capacity=int(self.nbrs.max_occupancy),
+                              packed_slots=self.model.packed)
+
+
 def simulate(
     scene: Scene,
     config: Config | None = None,
@@ -266,23 +339,7 @@ def simulate(
     config = model.config  # "auto" settings resolved for this scene
     state = model.initial_state(scene)
     budget_names = model.budget_names if config.budget else ()
-    writer = None
-    if resume is not None and out is not None and os.path.abspath(out) != os.path.abspath(resume):
-        io.check_run_file(resume, scene.name)
-        if os.path.exists(out):
-            raise ConfigError("out", f"{out} exists; to continue {resume} into another file, name a new one")
-        shutil.copyfile(resume, out)
-        resume = out
-    path = resume or out
-    if resume is not None:
-        frame = io.last_frame(resume, scene.name)
-        state = state_at_frame(state, frame, model.dtype)
-        writer = io.RunWriter(resume, scene, config, params, resume=True, budget_names=budget_names)
-        writer.truncate_after(frame["time"])
-    elif out is not None:
-        writer = io.RunWriter(out, scene, config, params, budget_names=budget_names)
-        writer.write_frame(0.0, 0, scene.position, scene.velocity, np.zeros(scene.n))
-        writer.flush()
+    writer, state, path = _open_output(scene, config, params, model, state, out, resume, budget_names)
 
     gauge_names = tuple(g.name for g in scene.gauges)
     probe_names = tuple(p.name for p in scene.pressure_probes)
@@ -300,12 +357,8 @@ def simulate(
     keep_frame(state)
     steps: list[dict[str, np.ndarray]] = []
     params_arr = params.astype(model.dtype)
-    nbrs = model.allocate(state, capacity)
-    model = dataclasses.replace(model, packed=fit_packed_slots(model, state, nbrs))
-    buffer = int(math.ceil(config.output_every / config.dt)) * 2 + 8
-    stats = {"reallocations": 0, "compile_time_s": 0.0, "capacity": int(nbrs.max_occupancy),
-             "packed_slots": model.packed}
-    compiled: dict[int, Any] = {}
+    chunks = _Chunks(model, state, capacity, buffer=int(math.ceil(config.output_every / config.dt)) * 2 + 8)
+    stats = chunks.stats
 
     if progress is None:
         progress = sys.stderr.isatty()
@@ -316,12 +369,8 @@ def simulate(
         bar = tqdm(total=config.t_end, initial=float(state.time), unit="s sim", bar_format=
                    "{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}]")
 
-    n_outputs = int(round(config.t_end / config.output_every))
-    output_times = [min(config.output_every * (k + 1), config.t_end) for k in range(n_outputs)]
-    if not output_times or output_times[-1] < config.t_end - 1e-12:
-        output_times.append(config.t_end)
     tol_t = clock_tolerance(state.time.dtype) * config.dt
-    output_times = [t for t in output_times if t > float(state.time) + tol_t]
+    output_times = [t for t in _output_times(config) if t > float(state.time) + tol_t]
 
     wall_start = _time.perf_counter()
     status_text = "completed"
@@ -329,32 +378,12 @@ def simulate(
     try:
         for t_target in output_times:
             while float(state.time) < t_target - tol_t:
-                key = int(nbrs.max_occupancy), model.packed
-                args = (state, nbrs, params_arr, jnp.asarray(t_target, state.time.dtype))
-                if key not in compiled:
-                    t0 = _time.perf_counter()
-                    compiled[key] = _chunk_fn(model, buffer).lower(*args).compile()
-                    stats["compile_time_s"] += _time.perf_counter() - t0
-                new_state, new_nbrs, records, count, status = compiled[key](*args)
-                status, count = int(status), int(count)
-                if status == OVERFLOW:
-                    failed_step = jax.tree_util.tree_map(lambda a: np.asarray(a[count - 1]), records)
-                    if failed_step.overflow:
-                        # the count at the chunk's start times capacity_multiplier, and at least
-                        # 15 % more slots than before: every pair sum runs over all slots, so
-                        # the old 1.5x (45 -> 68 at dx 0.01 m, where 55 hold) cost ~20 % per step
-                        nbrs = model.allocate(state, int(math.ceil(GROWTH * nbrs.max_occupancy)))
-                    packed = fit_packed_slots(model, state, nbrs, failed_step.crowded)
-                    model = dataclasses.replace(model, packed=packed)
-                    stats["reallocations"] += 1
-                    stats["capacity"] = int(nbrs.max_occupancy)
-                    stats["packed_slots"] = model.packed
-                    continue
+                new_state, records, count, status = chunks.run(state, params_arr, t_target)
                 rec = records_to_numpy(records, count if status == OK else count - 1)
                 steps.append(rec)
                 if writer is not None:
                     writer.write_steps(rec, gauge_names, probe_names)
-                state, nbrs = new_state, new_nbrs
+                state = new_state
                 if status != OK:
                     bad = records_to_numpy(records, count)
                     detail = (f"max speed {bad['max_speed'][-1]:.3g} m/s, Courant {bad['courant'][-1]:.3g}, "
@@ -395,10 +424,8 @@ def simulate(
 
     merged = {k: np.concatenate([s[k] for s in steps]) for k in steps[0]} if steps else {}
     n_steps = len(merged.get("time", []))
-    stats["steps"] = n_steps
-    stats["particles"] = scene.n
-    stats["fluid_particles"] = scene.n_fluid
-    stats["particle_steps_per_second"] = scene.n * n_steps / max(stats["run_time_s"], 1e-12)
+    stats.update(steps=n_steps, particles=scene.n, fluid_particles=scene.n_fluid,
+                 particle_steps_per_second=scene.n * n_steps / max(stats["run_time_s"], 1e-12))
     frames_np = {k: np.asarray(v) for k, v in frames.items()} if frames is not None else None
     return Run(scene=scene, config=config, params=params, memory_frames=frames_np, steps=merged,
                gauge_names=gauge_names, probe_names=probe_names, stats=stats, state=state, path=path,
