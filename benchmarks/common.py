@@ -97,6 +97,20 @@ def started() -> dict:
     return _STARTED
 
 
+def begin(out: str) -> dict:
+    """A benchmark's start: stamp the code it runs (:func:`started`), turn on JAX's 64-bit
+    mode (the float64 default), and return what ``out`` already holds (its rows are merged
+    into), without the file's provenance."""
+    started()
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    if not os.path.exists(out):
+        return {}
+    with open(out) as f:
+        return {k: v for k, v in json.load(f).items() if k != "provenance"}
+
+
 def row_stamp() -> dict:
     """The commit, dirtiness and start date of this process's code, for a row merged into a
     results file that other runs wrote (the file's own ``provenance`` is the last writer's)."""

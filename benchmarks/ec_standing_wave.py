@@ -23,7 +23,7 @@ import os
 import tempfile
 import time
 
-from common import RESULTS, cpu_counters, row_stamp, started, steal_fraction, write_result
+from common import RESULTS, begin, cpu_counters, row_stamp, steal_fraction, write_result
 
 OUT = os.path.join(RESULTS, "ec_standing_wave.json")
 DEFAULTS = dict(kernel="wendland", lattice="square", re_pnd=2.1, re_lap=3.1, eps=0.05, dt=None, dx=0.02,
@@ -79,14 +79,7 @@ def main() -> None:
     ap.add_argument("variants", nargs="+")
     ap.add_argument("--out", default=OUT)
     args = ap.parse_args()
-    started()
-    import jax
-
-    jax.config.update("jax_enable_x64", True)
-    rows = {}
-    if os.path.exists(args.out):
-        with open(args.out) as f:
-            rows = {r["variant"]: r for r in json.load(f)["rows"]}
+    rows = {r["variant"]: r for r in begin(args.out).get("rows", [])}
     for text in args.variants:
         v = parse(text)
         key = json.dumps({k: v[k] for k in sorted(v)})

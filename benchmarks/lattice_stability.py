@@ -26,7 +26,7 @@ import time
 
 import numpy as np
 
-from common import RESULTS, cpu_counters, row_stamp, started, steal_fraction, write_result
+from common import RESULTS, begin, cpu_counters, row_stamp, steal_fraction, write_result
 
 OUT = os.path.join(RESULTS, "lattice_stability.json")
 RADII = (2.1, 2.5, 3.1, 3.5, 4.0)
@@ -110,14 +110,7 @@ def main() -> None:
     ap.add_argument("--out", default=OUT)
     ap.add_argument("--plot-only", action="store_true")
     args = ap.parse_args()
-    started()
-    import jax
-
-    jax.config.update("jax_enable_x64", True)
-    results = {}
-    if os.path.exists(args.out):
-        with open(args.out) as f:
-            results = {k: v for k, v in json.load(f).items() if k != "provenance"}
+    results = begin(args.out)
     if not args.plot_only:
         if args.table:
             results["table"] = table()

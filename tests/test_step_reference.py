@@ -2,10 +2,12 @@
 
 The record was written before the step became a composition of scheme modules (issue 44);
 a refactor must leave every array equal to the last bit on the CPU and jax version that
-wrote it (``machine`` in the record). Elsewhere XLA's code generation may round
-differently, so the check is then to 1e-9 relative over these 12-step runs (round-off of
-float64 grows to ~1e-12 over them here; float32 cases to 1e-4). A change of the physics
-rewrites the record on purpose: ``python tests/step_cases.py --record``.
+wrote it (``machine`` in the record: CPU model, a digest of its feature flags, jax).
+Elsewhere XLA's code generation rounds differently, and CG, which stops at a relative
+residual of 1e-8 (1e-6 in float32), may stop an iteration earlier or later: the check is
+then 1e-5 relative to each array's largest value (1e-3 in float32; the pressure's
+difference at CG's tolerance is ~1e-7 relative) and CG's counts within 2 a step. A change of
+the physics rewrites the record on purpose: ``python tests/step_cases.py --record``.
 """
 
 import numpy as np
@@ -25,11 +27,13 @@ def _check(record, name: str, arrays: dict) -> None:
     exact = str(record["machine"]) == step_cases.machine()
     for field, value in arrays.items():
         expected = record[f"{name}:{field}"]
-        if exact or field == "cg_iterations":
+        if exact:
             np.testing.assert_array_equal(value, expected, err_msg=f"{name}:{field}")
+        elif field == "cg_iterations":
+            np.testing.assert_allclose(value, expected, atol=2, err_msg=f"{name}:{field}")
         else:
-            rtol = 1e-4 if value.dtype == np.float32 else 1e-9
-            np.testing.assert_allclose(value, expected, rtol=rtol, atol=rtol * np.max(np.abs(expected)),
+            rtol = 1e-3 if value.dtype == np.float32 else 1e-5
+            np.testing.assert_allclose(value, expected, rtol=0, atol=rtol * np.max(np.abs(expected)),
                                        err_msg=f"{name}:{field}")
 
 
