@@ -327,19 +327,55 @@ def ec_loss_split() -> str:
     data = _load("ec_loss_split.json")
     rows = data["rows"]
     classes = list(rows[0]["removal_J_per_m"])
-    lines = ["| dt (s) | E_k + E_p change (J/m) | budget: pressure / collision / viscosity | "
-             + " | ".join(f"(m/2)\\|P u\\|^2: {c}" for c in classes) + " |", "|---|---|---|" + "---|" * len(classes)]
+    lines = ["| dt (s) | eps | E_k + E_p change (J/m) | budget: pressure / collision / viscosity | "
+             + " | ".join(f"(m/2)\\|P u\\|^2: {c}" for c in classes) + " |", "|---|---|---|---|" + "---|" * len(classes)]
     for r in rows:
         b = r["budget_J_per_m"]
-        lines.append(f"| {r['dt']:g} | {r['mechanical_energy_change_J_per_m']:+.3f} | {b['pressure']:+.3f} / "
+        lines.append(f"| {r['dt']:g} | {r['eps']:g} | {r['mechanical_energy_change_J_per_m']:+.3f} | {b['pressure']:+.3f} / "
                      f"{b['collision']:+.3f} / {b['viscosity']:+.3f} | "
                      + " | ".join(f"{r['removal_J_per_m'][c]:.3f}" for c in classes) + " |")
     r0 = rows[0]
     return ("\n".join(lines) + f"\n\n(`{r0['preset']}`, {r0['kernel']}, {r0['lattice']} lattice, dx {r0['dx']:g} m, "
-            f"to {r0['t_end']:g} s, eps {r0['eps']:g}; {_stamp(data)[1:]}; `python benchmarks/ec_loss_split.py`")
+            f"to {r0['t_end']:g} s; {_stamp(data, rows)[1:]}; `python benchmarks/ec_loss_split.py [--eps E]`")
+
+
+def seed_fig2() -> str:
+    """The seed's Fig. 2 presets at dx 0.01 m, the seed's step (benchmarks/standing_wave.py
+    --dx 0.01 ... --out standing_wave_dx0.01_seed.json)."""
+    data = _load("standing_wave_dx0.01_seed.json")
+    rows = data["runs"]
+    lines = ["| preset | status | rms_error_3T | decay (1/s) | E_w kept at 10 s (profile) | settling / l0 | CG | wall (s) |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        status = "completed" if r["status"] == "completed" else re.sub(r" at step \d+, t = [0-9.eE+-]+ s", "", _failure(r["status"]))
+        wall = re.search(r"wall ([\d.]+) s", r.get("summary", ""))
+        lines.append(f"| `{r['preset']}` | {status} | {_number(r.get('rms_error_3T'))} | "
+                     f"{_number(r.get('fit_3T_decay_rate'))} | {_number(r.get('energy_retention_profile'))} | "
+                     f"{_number(r.get('settling_over_l0'))} | {_number(r.get('cg_iterations_mean'), '{:.1f}')} | "
+                     f"{wall.group(1) if wall else '-'} |")
+    stamps = [{"stamp": r.get("provenance", data["provenance"])} for r in rows]  # kept rows carry their own
+    return "\n".join(lines) + f"\n\n({data.get('precision', '')}; {_stamp(data, stamps)[1:]}"
+
+
+def wc_prototype() -> str:
+    """The weakly compressible experiment on the standing wave (benchmarks/wc_prototype.py)."""
+    data = _load("wc_prototype.json")
+    lines = ["| variant | particles | dt (s) | E_k + E_p + E_el change (J/m) | centre amplitude, 1st / last period (m) | "
+             "mean E_k over the last period (J/m) | wall (s) |", "|---|---|---|---|---|---|---|"]
+    for r in data["rows"]:
+        variant = ", ".join(f"{k} {v}" for k, v in r["args"].items() if k != "t_end") or "C2, square, dx 0.02"
+        amp = r["amp_per_period"]
+        amps = f"{amp[0]:.3f} / {amp[-1]:.3f}" if amp else "-"
+        reached = r["steps"] * r["dt"]
+        status = "" if reached >= float(r["args"]["t_end"]) - 200 * r["dt"] else f" (stopped at {reached:.1f} s)"
+        lines.append(f"| {variant}{status} | {r['particles']} | {r['dt']:.3g} | {r['E_total_change']:+.3g} | {amps} | "
+                     f"{r['ek_last_period_mean']:.3g} | {r['wall']:.0f} |")
+    return "\n".join(lines) + f"\n\n(10 s each; {_stamp(data)[1:]}; `python benchmarks/wc_prototype.py t_end=10 [key=value ...]`"
 
 
 TABLES = {
+    "wc-prototype": wc_prototype,
+    "seed-fig2-dx0.01": seed_fig2,
     "lattice-stability": lattice_stability,
     "ec-tank": ec_tank,
     "ec-standing-wave": ec_standing_wave,

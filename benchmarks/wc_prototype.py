@@ -11,7 +11,8 @@ system conserves E_k + E_p + E_el with E_el = sum_i V0 p_i^2 / (2 rho c0^2) over
 particle; walls and dummies are fixed and carry n and p by the same continuity equation (a
 dynamic boundary). Kick-drift-kick: u+ = u + dt/2 a; n += dt D(r + dt/2 u+) u+; r += dt u+;
 u = u+ + dt/2 a(r, n). Start: n from the hydrostatic pressure. No density diffusion by
-default (``delta`` adds delta l0 c0 L[n - n_H]; it blew up at 2.8 s here, not followed up).
+default (``delta`` adds delta l0 c0 L[n - n_H] between fluid particles, ``n_H`` the hydrostatic value
+at the particle's depth; applied to walls and dummies too, it blew up at 2.8 s).
 
     python benchmarks/wc_prototype.py t_end=10 [kernel=wendland6 lattice=hex re_pnd=3.1 dx=0.02 delta=0]
 
@@ -24,9 +25,10 @@ import mpsjax
 from mpsjax import operators, kernels, diagnostics
 from mpsjax.step import Model
 from mpsjax.operators import FLUID, DUMMY
+from mpsjax.schemes import shifting
 
 def run(scene_name="standing-wave", dx=0.02, t_end=2.5, cfl=0.2, c_factor=10.0, delta=0.0, kernel="wendland",
-        re_pnd=2.1, lattice="square", viscosity=1e-6, chunk=100):
+        re_pnd=2.1, lattice="square", viscosity=1e-6, chunk=100, gc=0.0, shift=0.0):
     scene = mpsjax.scenes.build(scene_name, dx=dx, lattice=lattice)
     cfg = mpsjax.Config(schemes=mpsjax.Schemes.parse("EC", kernel=kernel), dt=1e-3, re_pnd=re_pnd, re_grad=re_pnd, capacity_multiplier=2.0)
     model = Model.build(scene, cfg)
@@ -55,7 +57,17 @@ def run(scene_name="standing-wave", dx=0.02, t_end=2.5, cfl=0.2, c_factor=10.0, 
     def accel(pos, vel, n, idx):
         pr = operators.pairs(pos, idx)
         c = pr.kernel(kernel, re, kernels.weight_derivative_over_r)
-        gp = operators.variational_gradient(pr, pressure(n), c, kn0)
+        if gc:  # pair-averaged correction matrices (B_i + B_j)/2, B = M^-1, M = -(1/(kappa n0)) sum c r (x) r
+            m = -jnp.einsum("nm,nmi,nmj->nij", c, pr.dx, pr.dx) / kn0
+            det = m[:, 0, 0] * m[:, 1, 1] - m[:, 0, 1] * m[:, 1, 0]
+            ok = fluid & (det > 0.3)  # sparse neighbourhoods (the surface) keep the plain form, as GC does
+            b = jnp.linalg.inv(jnp.where(ok[:, None, None], m, jnp.eye(2)))
+            bij = 0.5 * (b[:, None] + b[pr.j])
+            p = pressure(n)
+            pair = c * (p[:, None] + pr.gather(p))
+            gp = -jnp.einsum("nm,nmij,nmj->ni", pair, bij, pr.dx) / kn0
+        else:
+            gp = operators.variational_gradient(pr, pressure(n), c, kn0)
         wv = pr.kernel(kernel, rel, kernels.weight, (kind != DUMMY)[pr.j])
         lap = operators.laplacian(pr, vel, wv, model.ref_lap.n0, model.ref_lap.lam)
         return jnp.where(fl2, -gp / rho + viscosity * lap + gravity, 0.0)
@@ -65,10 +77,11 @@ def run(scene_name="standing-wave", dx=0.02, t_end=2.5, cfl=0.2, c_factor=10.0, 
         c = pr.kernel(kernel, re, kernels.weight_derivative_over_r)
         r = operators.density_rate(pr, vel, c)
         if delta:
-            w = pr.kernel(kernel, rel, kernels.weight)
+            w = pr.kernel(kernel, rel, kernels.weight, fluid[pr.j])  # between fluid particles only
             # diffusion of the dynamic part (n minus its hydrostatic value at the particle's depth)
             nh = n0 * (1 + model.ref_pnd.kappa * rho * g * jnp.maximum(y_surface - pos[:, 1], 0.0) / K)
-            r = r + delta * l0 * c0 * operators.laplacian(pr, n - nh, w, model.ref_lap.n0, model.ref_lap.lam)
+            r = r + jnp.where(fluid, delta * l0 * c0 * operators.laplacian(pr, n - nh, w, model.ref_lap.n0,
+                                                                            model.ref_lap.lam), 0.0)
         return r
 
     def energies(pos, vel, n):
@@ -86,6 +99,14 @@ def run(scene_name="standing-wave", dx=0.02, t_end=2.5, cfl=0.2, c_factor=10.0, 
         mid = jnp.where(fl2, pos + 0.5 * dt * uh, pos)
         n = n + dt * rate(mid, uh, n, nb.idx)
         pos = jnp.where(fl2, pos + dt * uh, pos)
+        if shift:  # Fickian shifting of mpsjax.schemes.shifting (D = A l0 |u| dt), tangential at the surface
+            pr = operators.pairs(pos, nb.idx)
+            nsum = operators.number_density(pr.kernel(kernel, re, kernels.weight))
+            surface = (nsum < 0.97 * model.ref_pnd.n0) & fluid
+            move, du = shifting.shift(pr, uh, kind, surface, shift, dt, kernel=kernel, l0=l0, re_pnd=re, re_lap=rel,
+                                      re_grad=re, n0_pnd=model.ref_pnd.n0, n0_grad=model.ref_pnd.n0, shifting_max=0.1)
+            pos = pos + move
+            uh = uh + du
         a = accel(pos, uh, n, nb.idx)
         vel = jnp.where(fl2, uh + 0.5 * dt * a, vel)
         ek, ep, eel = energies(pos, vel, n)

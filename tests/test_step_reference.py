@@ -15,7 +15,7 @@ import pytest
 
 import step_cases
 
-FAST = ["wave/MPS-HS-HL-ECS-GC-DS", "wave/EC", "wave/budget", "piston/default"]
+FAST = ["wave/budget", "wave/EC", "piston/default"]  # the default preset with its budget, EC, a moving wall
 
 
 @pytest.fixture(scope="module")
