@@ -264,7 +264,7 @@ def layout(repeats: int) -> list[dict]:
     import jax
     import jax.numpy as jnp
 
-    from mpsjax import Config, operators, pressure, scenes
+    from mpsjax import Config, Schemes, operators, pressure, scenes
     from mpsjax.step import Model
 
     rows, calls, values = [], {}, {}
@@ -284,7 +284,7 @@ def layout(repeats: int) -> list[dict]:
     cases += [(f"tank {label}", _tank(SIZES[label])) for label in ("10k", "40k")]
     for name, scene in cases:
         dt = scene.defaults["dt"]
-        model = Model.build(scene, Config(dt=dt, adaptive_dt=False))
+        model = Model.build(scene, Config(schemes=Schemes.parse("MPS"), dt=dt, adaptive_dt=False))  # Config()'s until 2026-12-25
         state = model.initial_state(scene)
         nbrs = model.allocate(state)
         pr = operators.pairs(state.position, nbrs.idx)

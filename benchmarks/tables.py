@@ -6,6 +6,14 @@ the committed results:
 
     python benchmarks/tables.py           # rewrite the blocks
     python benchmarks/tables.py --check   # exit 1 if a block differs (tests/test_tables.py)
+    python benchmarks/tables.py --stale   # every result file: fresh, stale or unstamped
+
+**Staleness**, a simple rule: a result is stale when a commit after the one it records
+(``provenance.commit``, or the ``commit`` of its rows) changed a file under ``mpsjax/``,
+except the commits of :data:`EQUIVALENT` (shown to leave every result as it was); a result
+that records no commit is *unstamped* (it cannot be checked). A generated table whose file
+is stale or unstamped says so under it, so the ``--check`` test fails when a table cites a
+stale file without saying so (rerun this script after a change to ``mpsjax/``).
 """
 
 from __future__ import annotations
@@ -16,9 +24,96 @@ import os
 import re
 import sys
 
+import subprocess
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 RESULTS = os.path.join(HERE, "results")
+
+
+EQUIVALENT = {
+    # the step split into scheme modules, State/StepInfo moved, simulate split: the 34 recorded
+    # runs and the gradient equal to the last bit (tests/test_step_reference.py)
+    "0280474": "step as a composition, part 1 (bit for bit)",
+    "b036ad7": "step as a composition, part 2 (bit for bit)",
+    "f882b17": "simulate split (bit for bit)",
+    # Config() and `mpsjax run` defaults and the CLI's input checks: a run whose Config names its
+    # schemes and dt (every benchmark script does; profile.py's one call was pinned to MPS) is unchanged
+    "36f6a16": "one default (only what an unnamed schemes / dt means)",
+}
+
+
+def _commits(data) -> set[str]:
+    """Every ``commit`` recorded anywhere in a result (its provenance, its rows' stamps)."""
+    found = set()
+    if isinstance(data, dict):
+        for key, value in data.items():
+            if key == "commit" and isinstance(value, str) and re.fullmatch(r"[0-9a-f]{7,40}", value):
+                found.add(value)
+            else:
+                found |= _commits(value)
+    elif isinstance(data, list):
+        for value in data:
+            found |= _commits(value)
+    return found
+
+
+STALENESS_MARK = "<!-- staleness -->"
+"""Ends a table's staleness note; ``--check`` without the git history leaves those lines out."""
+
+
+def history_available() -> bool:
+    """Whether this checkout has the git history the staleness rule needs (not shallow)."""
+    out = subprocess.run(["git", "rev-parse", "--is-shallow-repository"], cwd=ROOT, capture_output=True, text=True)
+    return out.returncode == 0 and out.stdout.strip() == "false"
+
+
+def _without_staleness(text: str) -> str:
+    return "\n".join(line for line in text.splitlines() if not line.endswith(STALENESS_MARK))
+
+
+def _row_commits(data: dict) -> tuple[set[str], int, int]:
+    """The commits a result's rows were made with, and how many of its rows record none.
+
+    A row's commit is its own (a ``stamp``, ``provenance`` or ``commit`` in it), else the
+    file's provenance, unless the row's ``date`` is before the provenance's (an older row kept
+    by a later writer). A file without a list of rows is one row: its provenance."""
+    if isinstance(data, list):  # a bare list of rows (ab_step.json)
+        data = {"runs": data}
+    top = (data.get("provenance") or {}).get("commit")
+    top_date = (data.get("provenance") or {}).get("date", "")[:10]
+    rows = next((data[k] for k in ("runs", "rows", "tank") if isinstance(data.get(k), list)), None)
+    if rows is None:
+        commits = _commits(data)
+        return commits, 0 if commits else 1, 1
+    commits, missing = set(), 0
+    for row in rows:
+        own = _commits(row) if isinstance(row, dict) else set()
+        if not own and top and (not isinstance(row, dict) or str(row.get("date", top_date))[:10] >= top_date):
+            own = {top}
+        commits |= own
+        missing += not own
+    return commits, missing, len(rows)
+
+
+def staleness(name: str) -> str:
+    """'' for a fresh result file, else why it is not: stale (commits since changed
+    ``mpsjax/``), unstamped (no commit recorded) or partly so."""
+    with open(os.path.join(RESULTS, name)) as f:
+        commits, missing, total = _row_commits(json.load(f))
+    if not commits:
+        return "unstamped (no commit recorded: cannot be checked against the code)"
+    since = set()
+    for commit in commits:
+        out = subprocess.run(["git", "rev-list", f"{commit}..HEAD", "--", "mpsjax/"], cwd=ROOT,
+                             capture_output=True, text=True)
+        if out.returncode != 0:
+            return f"unknown (commit {commit[:8]} is not in this checkout's history)"
+        since |= {c for c in out.stdout.split() if not any(c.startswith(e) for e in EQUIVALENT)}
+    why = [f"stale: {len(since)} commit(s) since changed mpsjax/"] if since else []
+    if missing:
+        why.append(f"{missing} of {total} rows unstamped")
+    return "; ".join(why)
 
 
 def _number(v, fmt: str = "{:.3g}") -> str:
@@ -392,6 +487,17 @@ TABLES = {
     "peak-rss": peak_rss,
     "cpp-reference-2026-12-24": lambda: cpp_reference("2026-12-24"),
 }
+TABLE_FILES = {
+    "convergence-standing-wave": ("convergence.json",), "convergence-elliptic-drop": ("convergence.json",),
+    "convergence-hydrostatic": ("convergence.json",), "solver-settings-dx0.02": ("solver_settings.json",),
+    "solver-settings-dx0.01": ("solver_settings.json",), "speed-vs-error": ("speed_vs_error.json",),
+    "ensembles": ("ensembles.json",), "solitary": ("solitary_wave.json",), "solitary-budget": ("solitary_budget.json",),
+    "peak-rss": ("peak_rss.json",), "lattice-stability": ("lattice_stability.json",),
+    "ec-tank": ("lattice_stability.json",), "ec-standing-wave": ("ec_standing_wave.json",),
+    "ec-loss-split": ("ec_loss_split.json",), "seed-fig2-dx0.01": ("standing_wave_dx0.01_seed.json",),
+    "wc-prototype": ("wc_prototype.json",),
+}
+"""The result files each table is generated from (for its staleness note)."""
 DOCS = [os.path.join(ROOT, "docs", name) for name in ("numerics.md", "benchmarks.md")]
 
 
@@ -400,7 +506,9 @@ def render(text: str) -> str:
         name = match.group(1)
         if name not in TABLES:  # e.g. the marker syntax quoted in prose
             return match.group(0)
-        return f"<!-- table:{name} -->\n{TABLES[name]()}\n<!-- /table:{name} -->"
+        notes = [f"*{file}: {why}.*" for file in TABLE_FILES.get(name, ()) if (why := staleness(file))]
+        body = TABLES[name]() + ("\n\n" + " ".join(notes) + " " + STALENESS_MARK if notes else "")
+        return f"<!-- table:{name} -->\n{body}\n<!-- /table:{name} -->"
 
     return re.sub(r"<!-- table:([\w.-]+) -->.*?<!-- /table:\1 -->", block, text, flags=re.S)
 
@@ -408,12 +516,20 @@ def render(text: str) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--check", action="store_true", help="report blocks that differ, change nothing")
+    ap.add_argument("--stale", action="store_true", help="list every result file that is stale or unstamped")
     args = ap.parse_args(argv)
+    if args.stale:
+        for name in sorted(os.listdir(RESULTS)):
+            if name.endswith(".json"):
+                print(f"{name}: {staleness(name) or 'fresh'}")
+        return 0
     stale = []
     for path in DOCS:
         with open(path) as f:
             text = f.read()
         new = render(text)
+        if args.check and not history_available():  # a shallow clone cannot tell: compare the tables only
+            new, text = _without_staleness(new), _without_staleness(text)
         if new != text:
             stale.append(path)
             if not args.check:
