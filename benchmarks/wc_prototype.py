@@ -28,8 +28,9 @@ from mpsjax.operators import FLUID, DUMMY
 from mpsjax.schemes import shifting
 
 def run(scene_name="standing-wave", dx=0.02, t_end=2.5, cfl=0.2, c_factor=10.0, delta=0.0, kernel="wendland",
-        re_pnd=2.1, lattice="square", viscosity=1e-6, chunk=100, gc=0.0, shift=0.0):
-    scene = mpsjax.scenes.build(scene_name, dx=dx, lattice=lattice)
+        re_pnd=2.1, lattice="square", viscosity=1e-6, chunk=100, gc=0.0, shift=0.0, amplitude=None, depth=None):
+    options = {k: v for k, v in (("amplitude", amplitude), ("depth", depth)) if v is not None}
+    scene = mpsjax.scenes.build(scene_name, dx=dx, lattice=lattice, **options)
     cfg = mpsjax.Config(schemes=mpsjax.Schemes.parse("EC", kernel=kernel), dt=1e-3, re_pnd=re_pnd, re_grad=re_pnd, capacity_multiplier=2.0)
     model = Model.build(scene, cfg)
     l0, rho, g = scene.l0, scene.rho, scene.g
@@ -142,7 +143,8 @@ if __name__ == "__main__":
     e = r["ek"] + r["ep"] + r["eel"]
     eta = r["eta"]; t = r["t"]
     # amplitude per period window
-    T = 2*np.pi/np.sqrt(9.81*2*np.pi*np.tanh(2*np.pi*0.5))  # mode 2, L 1, d 0.5: k = 2 pi
+    d = float(conv.get("depth", 0.5))
+    T = 2*np.pi/np.sqrt(9.81*2*np.pi*np.tanh(2*np.pi*d))  # mode 2, L 1: k = 2 pi
     amp = [np.max(np.abs(eta[(t > k*T) & (t <= (k+1)*T)])) for k in range(int(t[-1] / T))]
     row = (dict(args=args, dt=r["dt"], c0=r["c0"], wall=r["wall"], particles=r["n_particles"], steps=len(t), gauge=r["gauge"],
         E_total_change=float(e[-1]-e[0]), ek_max=float(r["ek"].max()),
