@@ -23,7 +23,11 @@ position and velocity at ``t^{k+1}`` before the quantities at ``r*``, so the PND
 HS source (through ``u_ij``), viscosity and collision see the wall where it will be.
 
 Everything is a pure function of ``(state, neighbours, params, dt)``; switches that
-are off are never traced.
+are off are never traced. Each stage is a method of :class:`Model` (``_ecs_at_start``,
+``_predictor``, ``_pairs_at_star``, ``_solve_pressure``, ``_correct``,
+``_after_correction``), each scheme a module of :mod:`mpsjax.schemes` with its equation,
+the energy budget :mod:`mpsjax.budget`; what the driver needs from a kind of step is
+:class:`mpsjax.state.Step`.
 """
 
 from __future__ import annotations
