@@ -40,6 +40,7 @@ EQUIVALENT = {
     # Config() and `mpsjax run` defaults and the CLI's input checks: a run whose Config names its
     # schemes and dt (every benchmark script does; profile.py's one call was pinned to MPS) is unchanged
     "36f6a16": "one default (only what an unnamed schemes / dt means)",
+    "c2472c0": "step.py's module docstring only",
 }
 
 
