@@ -28,8 +28,10 @@ from mpsjax.operators import FLUID, DUMMY
 from mpsjax.schemes import shifting
 
 def run(scene_name="standing-wave", dx=0.02, t_end=2.5, cfl=0.2, c_factor=10.0, delta=0.0, kernel="wendland",
-        re_pnd=2.1, lattice="square", viscosity=1e-6, chunk=100, gc=0.0, shift=0.0, amplitude=None, depth=None):
-    options = {k: v for k, v in (("amplitude", amplitude), ("depth", depth)) if v is not None}
+        re_pnd=2.1, lattice="square", viscosity=1e-6, chunk=100, gc=0.0, shift=0.0, amplitude=None, depth=None,
+        length=None, mode=None):
+    options = {k: v for k, v in (("amplitude", amplitude), ("depth", depth), ("length", length),
+                                 ("mode", None if mode is None else int(mode))) if v is not None}
     scene = mpsjax.scenes.build(scene_name, dx=dx, lattice=lattice, **options)
     cfg = mpsjax.Config(schemes=mpsjax.Schemes.parse("EC", kernel=kernel), dt=1e-3, re_pnd=re_pnd, re_grad=re_pnd, capacity_multiplier=2.0)
     model = Model.build(scene, cfg)
