@@ -402,18 +402,18 @@ def ec_standing_wave() -> str:
     """`EC` variants on the standing wave (benchmarks/ec_standing_wave.py)."""
     data = _load("ec_standing_wave.json")
     rows = data["rows"]
-    lines = ["| kernel | lattice | re_pnd / re_lap | eps | collision | dt (s) | shear stiffness | decay (1/s) | "
+    lines = ["| dx (m) | kernel | lattice | re_pnd / re_lap | eps | collision | dt (s) | shear stiffness | decay (1/s) | "
              "frequency / theory | E_w kept (profile) | settling / l0 | CG | pressure / collision (J/m) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         b = (r.get("budget") or {}).get("mechanisms")
         budget = f"{b['pressure']:+.2f} / {b.get('collision', 0.0):+.2f}" if b else "-"
-        lines.append(f"| {r['kernel']} | {r['lattice']} | {r['re_pnd']:g} / {r['re_lap']:g} | {r['eps']:g} | "
+        lines.append(f"| {r['dx']:g} | {r['kernel']} | {r['lattice']} | {r['re_pnd']:g} / {r['re_lap']:g} | {r['eps']:g} | "
                      f"{'on' if r.get('collision', True) else 'off'} | {r['dt']:g} | {r['shear_stiffness']:+.2g} | "
                      f"{_number(r.get('fit_3T_decay_rate'))} | {_number(r.get('fit_3T_frequency_ratio'), '{:.3f}')} | "
                      f"{_number(r.get('energy_retention_profile'))} | {_number(r.get('settling_over_l0'), '{:+.2f}')} | "
                      f"{_number(r.get('cg_iterations_mean'), '{:.0f}')} | {budget} |")
-    return ("\n".join(lines) + f"\n\n(dx {rows[0]['dx']:g} m, {rows[0]['t_end']:g} s, float64; "
+    return ("\n".join(lines) + f"\n\n({rows[0]['t_end']:g} s, float64; "
             f"{_stamp(data, rows)[1:]}; `python benchmarks/ec_standing_wave.py VARIANT ...`")
 
 
