@@ -9,7 +9,7 @@ The Laplacian is ``L[p]_i = sum_j K_ij (p_j - p_i)`` with, for the standard oper
 (``d`` the dimension, ``lambda = sum r^2 w / sum w`` over the lattice) and, for HL, the
 exact Laplacian of the kernel-weighted pressure,
 
-    K_ij = (c / n0) (w''(r_ij) - w'(r_ij)/r_ij)   (2-D: ``(d - 3) w'/r``),
+    K_ij = (c / n0) (w''(r_ij) + (d - 3) w'(r_ij)/r_ij)   (2-D: ``w'' - w'/r``),
 
 where ``c = 1`` is the paper's form (``hl_form="published"``) and ``c = c_HL`` scales it
 so that the operator is exact for quadratics on the lattice (``"normalised"``;
