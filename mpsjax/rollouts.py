@@ -98,8 +98,8 @@ class Rollout(eqx.Module):
               keep_coarse_levels: bool = False) -> "Rollout":
         """A rollout of ``scene`` with ``config`` for ``n_steps`` (or to ``horizon`` s).
 
-        ``dt`` defaults to ``config.dt`` (the scene's step when that is ``None``) (fixed: the adaptive step of :func:`simulate`
-        is not used here). ``capacity`` is the number of neighbour slots per particle;
+        ``dt`` defaults to ``config.dt``, the scene's step when that is ``None`` (fixed: the
+        adaptive step of :func:`simulate` is not used here). ``capacity`` is the number of neighbour slots per particle;
         the default is jax-md's initial count times ``config.capacity_multiplier``.
         ``keep_coarse_levels``: carry the multigrid's coarse levels between steps, as
         :func:`simulate` does (:meth:`Model.initial_state`): 1.2-1.5x faster steps, but
