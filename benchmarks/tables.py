@@ -41,6 +41,7 @@ EQUIVALENT = {
     # schemes and dt (every benchmark script does; profile.py's one call was pinned to MPS) is unchanged
     "36f6a16": "one default (only what an unnamed schemes / dt means)",
     "c2472c0": "step.py's module docstring only",
+    "04cd7a7": "the ensemble's unset dt resolved by its own config (the same step); a docstring",
     "b0b1ccb": "schemes/hl.py's docstring only",
     "f7d4981": "the packed-pair sizing moved to mpsjax/slots.py (the step record holds)",
 }
