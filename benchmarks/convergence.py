@@ -97,6 +97,9 @@ def run_case(case: str, preset: str, dx: float, dt: float, t_end: float) -> dict
         scene = mpsjax.scenes.build("hydrostatic", dx=dx)
     else:
         scene = elliptic_drop(dx)
+    if config["schemes"].method == "weakly-compressible":  # dt, dt/2, dt/4 of its own (acoustic) limit
+        limit = mpsjax.Config(schemes=config["schemes"]).for_scene(scene).dt
+        dt = config["dt"] = limit * dt / CASES[case][1] * (CASES[case][0] / dx)
     row = dict(case=case, preset=preset, dx=dx, dt=dt, t_end=t_end, particles=int(scene.n))
     with tempfile.TemporaryDirectory() as tmp:  # the standing wave's report reads the run file
         path = os.path.join(tmp, "run.h5")

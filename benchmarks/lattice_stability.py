@@ -53,6 +53,8 @@ def tank(kernel: str, lattice: str, dx: float, t_end: float, dt: float, preset: 
 
     scene = mpsjax.scenes.build("hydrostatic", dx=dx, lattice=lattice)
     schemes = mpsjax.Schemes.parse(preset, kernel=kernel)
+    if schemes.method == "weakly-compressible":
+        dt = None  # its own acoustic limit
     config = mpsjax.Config(schemes=schemes, dt=dt, t_end=t_end, output_every=0.5, dtype="float64")
     fluid = scene.kind == 0
     mgh = float(fluid.sum() * scene.particle_mass * scene.g * scene.info["surface_height"])

@@ -38,7 +38,10 @@ def run_preset(preset: str, dx: float, t_end: float, path: str, dt: float | None
     clean timing); the HDF5 file ``path`` holds the result, stdout the one-screen summary."""
     cmd = [sys.executable, "-m", "mpsjax.cli", "run", "standing-wave", "--schemes", preset, "--dx",
            str(dx), "--t-end", str(t_end), "--out", path, "--no-progress", "--hl-form", hl_form, *extra]
-    cmd += ["--dt", str(dt)] if dt else ["--seed-settings"]  # the seed's Fig. 2 ran at the seed's step
+    if preset.upper() == "WC":  # the explicit step takes its own (acoustic) step; the seed's is 3x above it
+        cmd += ["--dt", str(dt)] if dt else []
+    else:
+        cmd += ["--dt", str(dt)] if dt else ["--seed-settings"]  # the seed's Fig. 2 ran at the seed's step
     return subprocess.run(cmd, capture_output=True, text=True)
 
 

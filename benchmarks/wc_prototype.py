@@ -29,7 +29,7 @@ from mpsjax.schemes import shifting
 
 def run(scene_name="standing-wave", dx=0.02, t_end=2.5, cfl=0.2, c_factor=10.0, delta=0.0, kernel="wendland",
         re_pnd=2.1, lattice="square", viscosity=1e-6, chunk=100, gc=0.0, shift=0.0, amplitude=None, depth=None,
-        length=None, mode=None):
+        length=None, mode=None, form="sum"):
     options = {k: v for k, v in (("amplitude", amplitude), ("depth", depth), ("length", length),
                                  ("mode", None if mode is None else int(mode))) if v is not None}
     scene = mpsjax.scenes.build(scene_name, dx=dx, lattice=lattice, **options)
@@ -69,6 +69,12 @@ def run(scene_name="standing-wave", dx=0.02, t_end=2.5, cfl=0.2, c_factor=10.0, 
             p = pressure(n)
             pair = c * (p[:, None] + pr.gather(p))
             gp = -jnp.einsum("nm,nmij,nmj->ni", pair, bij, pr.dx) / kn0
+        elif form == "difference":  # -(1/(kappa n0)) sum (w'/r)(p_j - p_i) r_ij: exact for linear p
+            p = pressure(n)
+            gp = -operators.slot_sum((c * (pr.gather(p) - p[:, None]))[..., None] * pr.dx) / kn0
+        elif form == "hydro":  # the pair force on p - rho g (H - y); its analytic gradient cancels gravity
+            gp = operators.variational_gradient(pr, pressure(n) - rho * g * (y_surface - pos[:, 1]), c, kn0)
+            gp = gp + rho * gravity  # grad p_H = rho (0, -g)
         else:
             gp = operators.variational_gradient(pr, pressure(n), c, kn0)
         wv = pr.kernel(kernel, rel, kernels.weight, (kind != DUMMY)[pr.j])
@@ -139,7 +145,7 @@ if __name__ == "__main__":
     out_path = os.path.join(RESULTS, "wc_prototype.json")
     rows = begin(out_path).get("rows", [])
     args = dict(a.split("=") for a in sys.argv[1:])
-    conv = {k: (float(v) if k not in ("scene_name", "kernel", "lattice") else v) for k, v in args.items()}
+    conv = {k: (float(v) if k not in ("scene_name", "kernel", "lattice", "form") else v) for k, v in args.items()}
     if "chunk" in conv: conv["chunk"] = int(conv["chunk"])
     r = run(**conv)
     e = r["ek"] + r["ep"] + r["eel"]

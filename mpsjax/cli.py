@@ -23,7 +23,7 @@ def _solver_options(parser: argparse.ArgumentParser) -> None:
     c = Config()
     g = parser.add_argument_group("solver")
     g.add_argument("--schemes", default=DEFAULT_PRESET,  # Config()'s: one default for Python and the CLI
-                   help=f"preset name (EC: the energy-conserving projection), comma list of HS,HL,ECS,GC,DS,WEND, "
+                   help=f"preset name (EC: the energy-conserving projection; WC: the explicit weakly compressible step), comma list of HS,HL,ECS,GC,DS,WEND, "
                         f"'all' or 'none' (default {DEFAULT_PRESET})")
     g.add_argument("--hl-form", default="normalised", choices=["normalised", "published"])
     g.add_argument("--kernel", default=None, choices=list(KERNELS),
@@ -99,6 +99,8 @@ def build_config(args, scene, solver_precision: bool = False):
                  collision=False if args.no_collision else None, clamp_negative=False if args.no_clamp else None)
     schemes = Schemes.parse(args.schemes, hl_form=args.hl_form, **{k: v for k, v in given.items() if v is not None})
     values = {k: v for k, v in scene.defaults.items()}
+    if schemes.method == "weakly-compressible":
+        values.pop("dt", None)  # the scene's step is the semi-implicit one's; WC takes its acoustic limit
     if args.seed_settings:
         if "seed_dt" not in scene.info:
             raise ValueError(f"invalid seed_settings: the scene '{scene.name}' is not one of the seed study's "

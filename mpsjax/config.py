@@ -50,6 +50,7 @@ def _check(condition: bool, field: str, reason: str) -> None:
 GRADIENTS = ("pmin", "midpoint", "difference", "tic", "variational")
 PPE_OPERATORS = ("laplacian", "projection")
 DS_FORMS = ("position", "velocity")
+METHODS = ("semi-implicit", "weakly-compressible")
 
 SCHEME_FLAGS = {"HS": "hs", "HL": "hl", "ECS": "ecs", "GC": "gc", "DS": "ds"}
 KERNEL_NAMES = {"wendland": "WEND", "wendland4": "WEND4", "wendland6": "WEND6"}
@@ -77,6 +78,13 @@ projection's divergence), the Wendland kernel (its ``w'/r`` vanishes at ``re``, 
 entering the radius does not change the constraint abruptly: the force-free drop keeps
 0.991-0.994 of its kinetic energy against 0.967-0.970 with the standard kernel), no clamp,
 no GC/ECS/DS/shifting. Not stable at rest under gravity: ``docs/numerics.md``."""
+
+WC_PRESET: dict[str, Any] = dict(method="weakly-compressible", gradient="variational", clamp_negative=False,
+                                 collision=False, kernel="wendland", pressure_diffusion=True)
+"""The weakly compressible preset ``WC`` (``--schemes WC``): the explicit step of
+:mod:`mpsjax.weakly_compressible` (pressure evolved with the MPS divergence and a
+renormalised diffusion, :mod:`mpsjax.schemes.wc`; the pair force the adjoint of that
+divergence; Adami walls; kick-drift-kick at the acoustic step), the Wendland kernel."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -130,6 +138,12 @@ class Schemes:
             default: without it, isolated splash particles carry p = 0 and pass through
             wall particles; measured in the default dam break).
         clamp_negative: set negative pressures to zero after the solve.
+        method: ``"semi-implicit"`` (a pressure solve every step: every preset but ``WC``)
+            or ``"weakly-compressible"`` (the explicit step of ``WC``,
+            :mod:`mpsjax.weakly_compressible`: no solve; requires the ``"variational"``
+            gradient and excludes HS/HL/ECS/GC/DS, shifting, collision and the clamp).
+        pressure_diffusion: with ``"weakly-compressible"``, the renormalised pressure
+            diffusion of :mod:`mpsjax.schemes.wc` (strength ``params.pressure_diffusion``).
     """
 
     hs: bool = False
@@ -146,6 +160,8 @@ class Schemes:
     clamp_negative: bool = True
     ppe: str = "laplacian"
     ds_form: str = "position"
+    method: str = "semi-implicit"
+    pressure_diffusion: bool = False
 
     def __post_init__(self):
         _check(self.kernel in KERNELS, "schemes.kernel", f"must be one of {KERNELS}")
@@ -159,6 +175,18 @@ class Schemes:
             _check(self.gradient == "variational", "schemes.gradient",
                    "the projection PPE needs the 'variational' gradient (the adjoint of its divergence)")
             _check(not self.gc, "schemes.gc", "GC breaks D = -G^T, which the projection PPE relies on")
+        _check(self.method in METHODS, "schemes.method", f"must be one of {METHODS}")
+        if self.method == "weakly-compressible":
+            _check(self.gradient == "variational", "schemes.gradient",
+                   "the weakly compressible step needs the 'variational' gradient (the adjoint of its divergence)")
+            on = [name for name in ("hs", "hl", "ecs", "gc", "ds", "mixed_source", "shifting", "collision",
+                                    "clamp_negative") if getattr(self, name)]
+            _check(not on, "schemes", f"the weakly compressible step has no pressure solve or "
+                                      f"semi-implicit scheme to apply: switch off {on}")
+            _check(self.ppe == "laplacian", "schemes.ppe", "the weakly compressible step solves no PPE")
+        else:
+            _check(not self.pressure_diffusion, "schemes.pressure_diffusion",
+                   "is the weakly compressible step's (method='weakly-compressible')")
 
     @property
     def preset(self) -> str:
@@ -166,6 +194,8 @@ class Schemes:
         and kernel switches (``MPS-HS-HL-ECS-GC-DS-WEND``), or ``EC`` for the projection."""
         if self.ppe == "projection":
             return "EC"
+        if self.method == "weakly-compressible":
+            return "WC"
         parts = ["MPS"] + [name for name, flag in SCHEME_FLAGS.items() if getattr(self, flag)]
         if self.kernel != "standard":
             parts.append(KERNEL_NAMES[self.kernel])
@@ -180,8 +210,8 @@ class Schemes:
         'MPS-HS-HL [gradient=midpoint, no-clamp_negative]'
         """
         base = self.preset
-        if base == "EC":
-            reference = Schemes(**EC_PRESET)
+        if base in ("EC", "WC"):
+            reference = Schemes(**(EC_PRESET if base == "EC" else WC_PRESET))
         else:  # the preset's scheme switches, every other switch at its default
             reference = Schemes(kernel=self.kernel, **{flag: getattr(self, flag) for flag in SCHEME_FLAGS.values()})
         changed = []
@@ -203,8 +233,8 @@ class Schemes:
         'MPS-HS-HL'
         """
         text = text.strip()
-        if text.upper() == "EC":
-            return cls(**{**EC_PRESET, **overrides})
+        if text.upper() in ("EC", "WC"):
+            return cls(**{**(EC_PRESET if text.upper() == "EC" else WC_PRESET), **overrides})
         if text.upper() in ("NONE", "MPS", ""):
             names: tuple[str, ...] = ()
         elif text.upper() == "ALL":
@@ -250,6 +280,8 @@ class Params(eqx.Module):
             kinetic energy.
         shifting_coefficient: ``A`` of the shifting diffusivity ``D = A l0 |u_i| dt``
             (Skillen et al. 2013 use 1-6 with the smoothing length for ``l0``).
+        pressure_diffusion: ``delta`` of the weakly compressible step's pressure diffusion
+            ``nu_p = delta l0 c0`` (:mod:`mpsjax.schemes.wc`; delta-SPH's 0.1).
 
     Discrete decisions (free-surface thresholds, collision distance, the negative
     pressure clamp, p_min) are not parameters here: they carry no useful gradient.
@@ -264,10 +296,11 @@ class Params(eqx.Module):
     mixed_relaxation: Any = 0.02
     shifting_coefficient: Any = 2.0
     projection_stabilisation: Any = 0.05
+    pressure_diffusion: Any = 0.1
 
     def __check_init__(self):
         for name in ("relaxation", "compressibility", "viscosity", "ds_strength", "ds_threshold",
-                     "mixed_relaxation", "shifting_coefficient", "projection_stabilisation"):
+                     "mixed_relaxation", "shifting_coefficient", "projection_stabilisation", "pressure_diffusion"):
             value = getattr(self, name)
             if isinstance(value, (int, float)):
                 _check(value >= 0, f"params.{name}", f"must be >= 0, got {value}")
@@ -349,6 +382,20 @@ class Config:
             down to it.
         budget: account, every step, for the mechanical energy each mechanism adds or
             removes (:meth:`mpsjax.step.Model.budget_names`; HDF5 group ``budget/``).
+        sound_speed_factor: the weakly compressible step's ``c0`` over
+            ``max(sqrt(g H), U)`` (:func:`mpsjax.schemes.wc.sound_speed`; >= 10 keeps
+            the density within ~1 %).
+        acoustic_courant: the weakly compressible step's ``C`` of ``dt <= C l0 / (c0 +
+            max|u|)``.
+        wc_walls: the weakly compressible step's walls and dummies: ``"adami"`` (their
+            pressure extrapolated from the fluid, Adami et al. 2012) or ``"dynamic"``
+            (their pressure evolved by the fluid's equation, as DualSPHysics's dynamic
+            boundary: the walls then store elastic energy and the exchange is conservative).
+        re_wc: the radius of every operator of the weakly compressible step (its
+            divergence, pair force, walls' pressure, diffusion and viscosity; ratio of l0).
+            4.0, the support of delta-SPH's Wendland kernel at h = 2 dx (Antuono et al.
+            2010): on the standing wave (dx 0.02 m, 5 s, 2026-12-25) the mechanical energy
+            lost was 3.70 / 1.77 / 0.72 J/m (of 5.02) at 2.1 / 3.1 / 4.0 l0.
     """
 
     schemes: Schemes = dataclasses.field(default_factory=lambda: Schemes.parse(DEFAULT_PRESET))
@@ -376,6 +423,10 @@ class Config:
     output_every: float = 0.05
     shifting_max: float = 0.1
     budget: bool = False
+    sound_speed_factor: float = 10.0
+    acoustic_courant: float = 0.2
+    re_wc: float = 4.0
+    wc_walls: str = "adami"
 
     def __post_init__(self):
         _check(self.dt is None or (math.isfinite(self.dt) and self.dt > 0), "dt", f"must be > 0, got {self.dt}")
@@ -408,6 +459,11 @@ class Config:
         _check(self.t_end > 0, "t_end", f"must be > 0, got {self.t_end}")
         _check(0 < self.shifting_max <= 0.5, "shifting_max", f"must be in (0, 0.5] l0, got {self.shifting_max}")
         _check(self.output_every > 0, "output_every", f"must be > 0, got {self.output_every}")
+        _check(self.sound_speed_factor >= 1, "sound_speed_factor",
+               f"c0 below the flow's speed makes it supersonic, got {self.sound_speed_factor}")
+        _check(self.wc_walls in ("adami", "dynamic"), "wc_walls", f"must be 'adami' or 'dynamic', got {self.wc_walls!r}")
+        _check(self.re_wc >= 1.5, "re_wc", f"re must exceed the spacing l0 with room for neighbours (>= 1.5 l0), got {self.re_wc}")
+        _check(0 < self.acoustic_courant <= 1, "acoustic_courant", f"must be in (0, 1], got {self.acoustic_courant}")
         if self.dtype == "float32":
             _check(self.cg_tol >= 1e-6, "cg_tol",
                    f"float32 cannot reach a relative residual of {self.cg_tol}; use >= 1e-6 or float64")
@@ -424,12 +480,30 @@ class Config:
         (``scene.defaults["dt"]``, the step ``mpsjax run`` takes) and ``cg_preconditioner``
         "auto" is resolved for its particle count (:meth:`for_particles`)."""
         config = self
+        if config.schemes.method == "weakly-compressible":
+            return config._for_weakly_compressible(scene).for_particles(scene.n)
         if config.dt is None:
             if "dt" not in scene.defaults:
                 raise ConfigError("dt", f"the scene '{scene.name}' recommends no time step "
                                         "(scene.defaults has no 'dt'); give Config(dt=...)")
             config = config.replace(dt=float(scene.defaults["dt"]))
         return config.for_particles(scene.n)
+
+    def _for_weakly_compressible(self, scene) -> "Config":
+        """The explicit step's ``dt``: its stable limit
+        (:func:`mpsjax.schemes.wc.time_step_limit` at ``c0``) where unset; refused above it."""
+        from .schemes import wc
+
+        c0 = wc.sound_speed(scene, self.sound_speed_factor)
+        viscosity = float(scene.defaults.get("viscosity", Params().viscosity))
+        limit = wc.time_step_limit(scene.l0, c0, viscosity, scene.g, self.acoustic_courant)
+        if self.dt is None:
+            return self.replace(dt=limit)
+        _check(self.dt <= limit * (1 + 1e-9), "dt",
+               f"{self.dt:g} s is above the weakly compressible step's limit {limit:.4g} s (acoustic CFL "
+               f"{self.acoustic_courant} l0 / c0 with c0 = {c0:.4g} m/s at dx = {scene.l0:g} m); leave dt unset "
+               "for the limit")
+        return self
 
     def for_particles(self, n: int) -> "Config":
         """This configuration with ``cg_preconditioner="auto"`` resolved for ``n`` particles."""

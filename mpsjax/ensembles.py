@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import math
 import os
 import time
 from typing import Any
@@ -82,7 +83,10 @@ def run_ensemble(
             raise ConfigError("vary", f"{name!r} has no values")
     devices = list(jax.devices() if devices is None else devices)
     if config.dt is None:  # the members share one fixed step: the scene's with the options not varied
-        config = config.replace(dt=config.for_scene(scenes.build(scene_name, **scene_options)).dt)
+        dt = config.for_scene(scenes.build(scene_name, **scene_options)).dt
+        if config.schemes.method == "weakly-compressible":  # its limit, shortened to divide the frame interval
+            dt = config.output_every / math.ceil(config.output_every / dt * (1 - 1e-12))
+        config = config.replace(dt=dt)
     steps_per_chunk = int(round(config.output_every / config.dt))
     chunks = int(round(config.t_end / config.output_every))
     if steps_per_chunk < 1 or abs(steps_per_chunk * config.dt - config.output_every) > 1e-9 * config.output_every:

@@ -35,8 +35,8 @@ from .config import Config, ConfigError, Params
 from .operators import FLUID
 from .scene import Scene
 from .simulation import CFL, CG_FAILED, NONFINITE, OK, OUT_OF_DOMAIN, OVERFLOW, REASONS, SimulationError, validate
-from .state import State, StepInfo
-from .step import Model
+from .state import State, Step, StepInfo
+from .steps import build as build_step
 
 
 class Trajectory(eqx.Module):
@@ -85,7 +85,7 @@ class Rollout(eqx.Module):
     every mode (measured: ``benchmarks/results/gradients.json``).
     """
 
-    model: Model = eqx.field(static=True)
+    model: Step = eqx.field(static=True)
     initial: State
     neighbours: object
     n_steps: int = eqx.field(static=True)
@@ -102,7 +102,7 @@ class Rollout(eqx.Module):
         adaptive step of :func:`simulate` is not used here). ``capacity`` is the number of neighbour slots per particle;
         the default is jax-md's initial count times ``config.capacity_multiplier``.
         ``keep_coarse_levels``: carry the multigrid's coarse levels between steps, as
-        :func:`simulate` does (:meth:`Model.initial_state`): 1.2-1.5x faster steps, but
+        :func:`simulate` does (:meth:`Step.initial_state`): 1.2-1.5x faster steps, but
         a gradient stores them at every checkpoint (5,920 particles: 1.2 MB a state), so
         the default rebuilds them every step.
         """
@@ -117,7 +117,7 @@ class Rollout(eqx.Module):
             raise ConfigError("n_steps", f"must be >= 1, got {n_steps}")
         if checkpoint is not None and (checkpoint < 1 or n_steps % checkpoint):
             raise ConfigError("checkpoint", f"must be None or a divisor of n_steps = {n_steps}, got {checkpoint}")
-        model = Model.build(scene, config)
+        model = build_step(scene, config)
         initial = model.initial_state(scene, keep_coarse_levels)
         return cls(model=model, initial=initial, neighbours=model.allocate(initial, capacity),
                    n_steps=n_steps, dt=dt, checkpoint=checkpoint)

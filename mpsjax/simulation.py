@@ -35,8 +35,8 @@ import numpy as np
 from . import io
 from .config import Config, ConfigError, Params
 from .scene import Scene
-from .state import State, StepInfo
-from .step import Model
+from .state import State, Step, StepInfo
+from .steps import build as build_step
 
 GROWTH = 1.15
 """Least growth of the neighbour capacity, or of a packed copy's slots, on an overflow
@@ -121,9 +121,9 @@ def validate(scene: Scene, config: Config) -> None:
         raise ConfigError("output_every", f"{config.output_every} s is shorter than dt = {config.dt} s")
 
 
-def fit_packed_slots(model: Model, state: State, nbrs, crowded=(False, False)) -> tuple[int, int]:
+def fit_packed_slots(model: Step, state: State, nbrs, crowded=(False, False)) -> tuple[int, int]:
     """Slots of the packed pair lists for a chunk from ``state``: at least what they have
-    (the lattice's, :attr:`Model.lattice_capacity`, at the start), ``GROWTH`` times the
+    (the lattice's, :attr:`Step.lattice_capacity`, at the start), ``GROWTH`` times the
     most pairs a particle has within each radius at ``state``, and ``GROWTH`` times
     more for a copy that ran out (``crowded``) in the chunk being redone. Measured rather
     than grown step by step, so one redo covers both copies: on the dx 0.01 m solitary
@@ -157,7 +157,7 @@ def clock_tolerance(dtype) -> float:
 
 
 @functools.lru_cache(maxsize=32)
-def _chunk_fn(model: Model, buffer: int):
+def _chunk_fn(model: Step, buffer: int):
     """A jitted chunk for ``model``: steps until ``t_target``, a failure, or a full buffer."""
     c = model.config
     dt_min = c.minimum_dt
@@ -229,7 +229,7 @@ class _DeferredInterrupt:
             signal.signal(signal.SIGINT, self.previous)
 
 
-def _open_output(scene: Scene, config: Config, params: Params, model: Model, state: State, out, resume,
+def _open_output(scene: Scene, config: Config, params: Params, model: Step, state: State, out, resume,
                  budget_names) -> tuple[io.RunWriter | None, State, str | None]:
     """The run's writer (None for an in-memory run), its start state (the last frame of
     ``resume``, if given) and its file: a new ``out`` with the frame at t = 0, or
@@ -243,7 +243,7 @@ def _open_output(scene: Scene, config: Config, params: Params, model: Model, sta
         resume = out
     if resume is not None:
         frame = io.last_frame(resume, scene.name)
-        state = state_at_frame(state, frame, model.dtype)
+        state = model.refresh(state_at_frame(state, frame, model.dtype))
         writer = io.RunWriter(resume, scene, config, params, resume=True, budget_names=budget_names)
         writer.truncate_after(frame["time"])
     elif out is not None:
@@ -267,7 +267,7 @@ class _Chunks:
     and the neighbour list they carry; a chunk that runs out of slots is redone from its
     start with the list and the packed lists grown (:func:`fit_packed_slots`)."""
 
-    def __init__(self, model: Model, state: State, capacity: int | None, buffer: int):
+    def __init__(self, model: Step, state: State, capacity: int | None, buffer: int):
         self.nbrs = model.allocate(state, capacity)
         self.model = dataclasses.replace(model, packed=fit_packed_slots(model, state, self.nbrs))
         self.buffer = buffer
@@ -335,7 +335,7 @@ def simulate(
     config = (config or Config()).for_scene(scene)
     params = params or Params()
     validate(scene, config)
-    model = Model.build(scene, config)
+    model = build_step(scene, config)
     config = model.config  # "auto" settings resolved for this scene
     state = model.initial_state(scene)
     budget_names = model.budget_names if config.budget else ()

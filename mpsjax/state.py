@@ -31,6 +31,7 @@ class State(eqx.Module):
     moving: Bool[Array, " n"] | None = None  # particles following Model.motion (None: no motion)
     coarse_levels: multigrid.CoarseLevels | None = None  # the multigrid's, kept between steps (None: not kept)
     solved_pressure: Float[Array, " n"] | None = None  # CG's solution before the clamp: the next solve's start
+    acceleration: Float[Array, "n 2 2"] | None = None  # the explicit step's viscous (per unit nu) and pressure parts
 
 
 class StepInfo(eqx.Module):
@@ -106,6 +107,10 @@ class Step(Protocol):
 
     def initial_state(self, scene, keep_coarse_levels: bool = True) -> State:
         """The state at t = 0."""
+
+    def refresh(self, state: State) -> State:
+        """``state`` with what the step derives from its positions, velocities and pressures
+        recomputed (a run resumed from a file's frame starts from it)."""
 
     def allocate(self, state: State, capacity: int | None = None):
         """A neighbour list for ``state`` (jax-md), with ``capacity`` slots per particle."""

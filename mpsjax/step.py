@@ -139,6 +139,11 @@ class Model(PackedPairs):
         c = self.config
         return c.schemes.clamp_negative and c.cg_warm_start and c.schemes.ppe != "projection"
 
+    def refresh(self, state: State) -> State:
+        """``state`` as it is: the semi-implicit step derives nothing it carries from the
+        positions (the multigrid's coarse levels rebuild by age)."""
+        return state
+
     def allocate(self, state: State, capacity: int | None = None):
         return self.search.allocate(state.position, capacity)
 

@@ -279,3 +279,20 @@ def test_python_and_the_command_line_have_one_default(scene_name):
     assert from_python.schemes == from_cli.schemes
     assert from_python.schemes.preset == "MPS-HS-HL-ECS-GC-DS"
     assert from_python.dt == from_cli.dt == scene.defaults["dt"]
+
+
+def test_wc_takes_its_acoustic_step_and_refuses_a_larger_one_in_one_line(tmp_path):
+    import argparse
+
+    from mpsjax import cli, scenes
+    from mpsjax.schemes import wc
+
+    parser = argparse.ArgumentParser()
+    parser.add_argument("scene")
+    args, options = cli._parse(parser, ["standing-wave", "--dx", "0.05", "--schemes", "WC"])
+    scene = scenes.build("standing-wave", **options)
+    config, _ = cli.build_config(args, scene)
+    # the scene's step (the semi-implicit one's) is not WC's: its own limit, 0.2 l0 / c0
+    assert config.for_scene(scene).dt == pytest.approx(0.2 * 0.05 / wc.sound_speed(scene, 10.0))
+    _one_line_error(mpsjax("run", "standing-wave", "--dx", "0.05", "--schemes", "WC", "--dt", "0.01",
+                           "--out", str(tmp_path / "x.h5")), "invalid dt", "limit")
