@@ -44,6 +44,9 @@ EQUIVALENT = {
     "04cd7a7": "the ensemble's unset dt resolved by its own config (the same step); a docstring",
     "b0b1ccb": "schemes/hl.py's docstring only",
     "f7d4981": "the packed-pair sizing moved to mpsjax/slots.py (the step record holds)",
+    # the WC step added beside the semi-implicit one (which the step record holds bit for bit);
+    # a WC result made before it is dirty-stamped on 9b7d89f
+    "2e8ab7d": "adds the weakly compressible step (the semi-implicit runs bit for bit)",
 }
 
 
@@ -463,13 +466,15 @@ def wc_prototype() -> str:
              "mean E_k over the last period (J/m) | wall (s) |", "|---|---|---|---|---|---|---|"]
     for r in data["rows"]:
         variant = ", ".join(f"{k} {v}" for k, v in r["args"].items() if k != "t_end") or "C2, square, dx 0.02"
+        if float(r["args"]["t_end"]) != 10:
+            variant += f" ({float(r['args']['t_end']):g} s)"
         amp = r["amp_per_period"]
         amps = f"{amp[0]:.3f} / {amp[-1]:.3f}" if amp else "-"
         reached = r["steps"] * r["dt"]
         status = "" if reached >= float(r["args"]["t_end"]) - 200 * r["dt"] else f" (stopped at {reached:.1f} s)"
         lines.append(f"| {variant}{status} | {r['particles']} | {r['dt']:.3g} | {r['E_total_change']:+.3g} | {amps} | "
                      f"{r['ek_last_period_mean']:.3g} | {r['wall']:.0f} |")
-    return "\n".join(lines) + f"\n\n(10 s each; {_stamp(data)[1:]}; `python benchmarks/wc_prototype.py t_end=10 [key=value ...]`"
+    return "\n".join(lines) + f"\n\n(10 s unless shown; {_stamp(data)[1:]}; `python benchmarks/wc_prototype.py t_end=10 [key=value ...]`"
 
 
 TABLES = {
