@@ -35,6 +35,8 @@ import mpsjax
 from mpsjax import Config, Params, Rollout, Schemes, scenes
 from mpsjax.calibration import standing_wave_error
 
+from common import begin, write_result  # noqa: E402
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
@@ -62,13 +64,19 @@ def main() -> None:
                     help="also central differences of the loss in ds_strength (h = 1e-6, 1e-4, 1e-2)")
     ap.add_argument("--memory-only", action="store_true",
                     help="compile and record XLA's memory analysis, run nothing (no ensemble)")
+    ap.add_argument("--schemes", default="MPS-HS-HL-ECS-GC-DS",
+                    help="the preset (WC: the gradient is taken in its pressure diffusion, at its own step)")
     ap.add_argument("--out", default=os.path.join(HERE, "results", "gradients.json"))
     args = ap.parse_args()
+    begin(args.out)
 
     scene = scenes.build("standing-wave", dx=args.dx)
-    dt = scene.defaults["dt"]
-    config = Config(schemes=Schemes.parse("MPS-HS-HL-ECS-GC-DS"), dt=dt, adaptive_dt=False)
+    schemes = Schemes.parse(args.schemes)
+    wc = schemes.method == "weakly-compressible"
+    dt = Config(schemes=schemes).for_scene(scene).dt if wc else scene.defaults["dt"]
+    config = Config(schemes=schemes, dt=dt, adaptive_dt=False)
     params = Params()
+    name, value0 = ("pressure_diffusion", 0.1) if wc else ("ds_strength", 0.5)
     nested = max(d for d in range(1, int(math.isqrt(args.steps)) + 1) if args.steps % d == 0)
     rows = []
     for checkpoint in (1, nested, None):
@@ -94,10 +102,10 @@ def main() -> None:
             (gvalue, g), row["gradient_s"] = timed(grad, params)
             row["gradient_over_forward"] = row["gradient_s"] / row["forward_s"]
             row["loss"] = float(value)
-            row["d_loss_d_ds_strength"] = float(g.ds_strength)
+            row[f"d_loss_d_{name}"] = float(getattr(g, name))
             if checkpoint == 1 and args.fd:  # is the long-horizon loss smooth enough to descend?
-                row["central_differences_ds_strength"] = {
-                    f"{h:g}": float((fwd(Params(ds_strength=0.5 + h)) - fwd(Params(ds_strength=0.5 - h))) / (2 * h))
+                row[f"central_differences_{name}"] = {
+                    f"{h:g}": float((fwd(Params(**{name: value0 + h})) - fwd(Params(**{name: value0 - h}))) / (2 * h))
                     for h in (1e-6, 1e-4, 1e-2)}
         rows.append(row)
         print(json.dumps(row), flush=True)
@@ -107,28 +115,26 @@ def main() -> None:
     result = {"machine": machine, "device": str(jax.devices()[0].platform), "dx": args.dx,
               "schemes": config.schemes.label, "gradient": rows}
     if args.memory_only:
-        with open(args.out, "w") as f:
-            json.dump(result, f, indent=1)
+        write_result(args.out, result)
         print("wrote", args.out)
         return
 
     # ensemble: vmapped vs sequential
     roll = Rollout.build(scene, config, args.ensemble_steps, checkpoint=None)
     strengths = [0.1 + 0.9 * i / max(args.members - 1, 1) for i in range(args.members)]
-    members = mpsjax.stack_params([Params(ds_strength=s) for s in strengths])
+    members = mpsjax.stack_params([Params(**{name: s}) for s in strengths])
     together = jax.jit(lambda p: mpsjax.ensemble(roll, p)).lower(members).compile()
     alone = jax.jit(lambda p: roll(p)).lower(params).compile()
     _, t_vmap = timed(together, members)
     t0 = time.perf_counter()
     for s in strengths:
-        jax.block_until_ready(alone(Params(ds_strength=s)))
+        jax.block_until_ready(alone(Params(**{name: s})))
     t_seq = time.perf_counter() - t0
     ensemble = {"members": args.members, "steps": args.ensemble_steps, "particles": scene.n,
                 "vmapped_s": t_vmap, "sequential_s": t_seq, "members_per_s_vmapped": args.members / t_vmap,
                 "members_per_s_sequential": args.members / t_seq, "vmapped_memory_bytes": memory_bytes(together)}
     print(json.dumps(ensemble), flush=True)
-    with open(args.out, "w") as f:
-        json.dump({**result, "ensemble": ensemble}, f, indent=1)
+    write_result(args.out, {**result, "ensemble": ensemble})
     print("wrote", args.out)
 
 

@@ -477,7 +477,79 @@ def wc_prototype() -> str:
     return "\n".join(lines) + f"\n\n(10 s unless shown; {_stamp(data)[1:]}; `python benchmarks/wc_prototype.py t_end=10 [key=value ...]`"
 
 
+def wc_standing_wave() -> str:
+    """`WC` on the standing wave to 10 s at each dx run (benchmarks/standing_wave.py --presets WC
+    --dx DX --budget --out standing_wave_wc_dxDX.json), beside the targets of issue 46."""
+    lines = ["| dx (m) | mean dt (s) | decay over 3 T (1/s) | E_w kept at 10 s (profile) | frequency / theory | "
+             "settling / l0 | diffusion (J/m) | walls + integrator (J/m) | particle-steps/s | wall (s) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    stamps, first = [], {}
+    for name in WC_STANDING_WAVE:
+        if not os.path.exists(os.path.join(RESULTS, name)):
+            continue
+        data = _load(name)
+        first = first or data
+        stamps.append({"stamp": data["provenance"]})
+        for r in data["runs"]:
+            summary = r.get("summary", "")
+            wall = re.search(r"wall ([\d.]+) s", summary)
+            pps = re.search(r"([\d.e+]+) particle-steps/s", summary)
+            budget = (r.get("budget") or {}).get("mechanisms", {})
+            steps = r.get("steps") or 0
+            lines.append(f"| {r['dx']} | {_number(r['t_end'] / steps if steps else None, '{:.3g}')} | "
+                         f"{_number(r.get('fit_3T_decay_rate'))} | {_number(r.get('energy_retention_profile'))} | "
+                         f"{_number(r.get('fit_3T_frequency_ratio'), '{:.4f}')} | {_number(r.get('settling_over_l0'))} | "
+                         f"{_number(budget.get('pressure_diffusion'))} | {_number(budget.get('pressure'))} | "
+                         f"{pps.group(1) if pps else '-'} | {wall.group(1) if wall else '-'} |")
+    return "\n".join(lines) + f"\n\n(float64, `mpsjax report`'s measures; {_stamp(first, stamps)[1:]}"
+
+
+WC_STANDING_WAVE = ("standing_wave_wc_dx0.02.json", "standing_wave_wc_dx0.01.json")
+
+
+def wc_variants() -> str:
+    """WC's elements on the standing wave, dx 0.02 m, 5 s (benchmarks/wc_variants.py)."""
+    data = _load("wc_variants.json")
+    lines = ["| variant | decay over 3 T (1/s) | E_w kept at 5 s (profile) | E_k + E_p change (J/m) | diffusion | "
+             "walls + integrator | elastic released | centre amplitude by period (m) | particle-steps/s |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in data["rows"]:
+        if r.get("status") != "completed":
+            lines.append(f"| {r['variant']} | {_failure(r.get('error', r.get('status', '')))} | | | | | | | |")
+            continue
+        b = r["budget"]
+        amps = " ".join(f"{a:.3f}" for a in r["amplitude_per_period"])
+        lines.append(f"| {r['variant']} | {_number(r.get('fit_3T_decay_rate'))} | {_number(r.get('energy_retention_profile'))} | "
+                     f"{sum(b.values()):+.3g} | {b['pressure_diffusion']:+.3g} | {b['pressure']:+.3g} | {b['elastic']:+.3g} | "
+                     f"{amps} | {r['particle_steps_per_second']:.3g} |")
+    return "\n".join(lines) + f"\n\n(budget in J/m of the wave's 5.02; {_stamp(data)[1:]}; `python benchmarks/wc_variants.py`"
+
+
+def wc_cases() -> str:
+    """The tank at rest and the dam break, WC beside the default preset and EC (benchmarks/wc.py)."""
+    data = _load("wc.json")
+    lines = ["| case | preset | status | measure | target | dt (s) | particle-steps/s | wall (s) |", "|---|---|---|---|---|---|---|---|"]
+    for r in data["rows"]:
+        if r.get("status") != "completed":
+            lines.append(f"| {r['case']} | `{r['preset']}` | {_failure(r.get('error', ''))} | | | | | |")
+            continue
+        if r["case"] == "tank":
+            measure = (f"max E_k / m g H after 0.5 s {r['max_ek_after_0p5_over_mgh']:.2g}, growth {r['growth_rate']:+.2g} 1/s, "
+                       f"pressure error below the top two rows {r['pressure_error']:.3g}")
+            target = "1e-4; 0.01"
+        else:
+            measure = (f"front vs Martin & Moyce {r['front_error']:.3g}, max front speed {r['front_speed_max']:.3g} of "
+                       f"{r['front_speed_bound']:.3g} m/s")
+            target = "0.10"
+        lines.append(f"| {r['case']} | `{r['preset']}` | completed | {measure} | {target} | {r['dt']:.3g} | "
+                     f"{r['particle_steps_per_second']:.3g} | {r['wall_s']:.0f} |")
+    return "\n".join(lines) + f"\n\n{_stamp(data)}; `python benchmarks/wc.py`"
+
+
 TABLES = {
+    "wc-standing-wave": wc_standing_wave,
+    "wc-variants": wc_variants,
+    "wc-cases": wc_cases,
     "wc-prototype": wc_prototype,
     "seed-fig2-dx0.01": seed_fig2,
     "lattice-stability": lattice_stability,
@@ -504,7 +576,8 @@ TABLE_FILES = {
     "peak-rss": ("peak_rss.json",), "lattice-stability": ("lattice_stability.json",),
     "ec-tank": ("lattice_stability.json",), "ec-standing-wave": ("ec_standing_wave.json",),
     "ec-loss-split": ("ec_loss_split.json",), "seed-fig2-dx0.01": ("standing_wave_dx0.01_seed.json",),
-    "wc-prototype": ("wc_prototype.json",),
+    "wc-prototype": ("wc_prototype.json",), "wc-standing-wave": WC_STANDING_WAVE,
+    "wc-variants": ("wc_variants.json",), "wc-cases": ("wc.json",),
 }
 """The result files each table is generated from (for its staleness note)."""
 DOCS = [os.path.join(ROOT, "docs", name) for name in ("numerics.md", "benchmarks.md")]
