@@ -485,8 +485,6 @@ def wc_standing_wave() -> str:
              "|---|---|---|---|---|---|---|---|---|---|"]
     stamps, first = [], {}
     for name in WC_STANDING_WAVE:
-        if not os.path.exists(os.path.join(RESULTS, name)):
-            continue
         data = _load(name)
         first = first or data
         stamps.append({"stamp": data["provenance"]})
@@ -504,7 +502,9 @@ def wc_standing_wave() -> str:
     return "\n".join(lines) + f"\n\n(float64, `mpsjax report`'s measures; {_stamp(first, stamps)[1:]}"
 
 
-WC_STANDING_WAVE = ("standing_wave_wc_dx0.02.json", "standing_wave_wc_dx0.01.json")
+WC_STANDING_WAVE = tuple(name for name in ("standing_wave_wc_dx0.02.json", "standing_wave_wc_dx0.01.json")
+                         if os.path.exists(os.path.join(RESULTS, name)))
+"""The dx of the table that have been run."""
 
 
 def wc_variants() -> str:
@@ -529,7 +529,10 @@ def wc_cases() -> str:
     """The tank at rest and the dam break, WC beside the default preset and EC (benchmarks/wc.py)."""
     data = _load("wc.json")
     lines = ["| case | preset | status | measure | target | dt (s) | particle-steps/s | wall (s) |", "|---|---|---|---|---|---|---|---|"]
+    speed = [r for r in data["rows"] if r["case"] == "speed"]
     for r in data["rows"]:
+        if r["case"] == "speed":
+            continue
         if r.get("status") != "completed":
             lines.append(f"| {r['case']} | `{r['preset']}` | {_failure(r.get('error', ''))} | | | | | |")
             continue
@@ -543,6 +546,11 @@ def wc_cases() -> str:
             target = "0.10"
         lines.append(f"| {r['case']} | `{r['preset']}` | completed | {measure} | {target} | {r['dt']:.3g} | "
                      f"{r['particle_steps_per_second']:.3g} | {r['wall_s']:.0f} |")
+    if speed:
+        lines += ["", "| step (standing wave) | dx (m) | particles | dt (s) | ms per step | particle-steps/s | "
+                  "wall s per simulated s |", "|---|---|---|---|---|---|---|"]
+        lines += [f"| `{r['preset']}` | {r['dx']} | {r['particles']} | {r['dt']:.3g} | {r['ms_per_step']:.3g} | "
+                  f"{r['particle_steps_per_second']:.3g} | {r['seconds_per_simulated_second']:.3g} |" for r in speed]
     return "\n".join(lines) + f"\n\n{_stamp(data)}; `python benchmarks/wc.py`"
 
 

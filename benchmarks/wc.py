@@ -11,8 +11,13 @@ the tank at rest and the dam break against Martin & Moyce (the standing wave is
   surge front ``Z = z/a`` from Martin & Moyce's (1952, Phil. Trans. R. Soc. A 244, fig. 3,
   n^2 = 2, a = 2.25 in; as digitised in PySPH's examples/db_exp_data.py) at their times
   while ``Z < 3.9`` (before the far wall at 4a); target 10 %.
+* ``speed``: one step of each preset on the standing wave (dx 0.02 and 0.01 m), timed in one
+  process one after the other (300 fixed steps of a jitted rollout, after a warm-up call):
+  ms per step, particle-steps per second, and the time a second of flow takes at each
+  preset's own step; `WC` also at 2.1 l0. Target (issue 46): `WC` >= 3x the semi-implicit
+  step per particle-step.
 
-    python benchmarks/wc.py [--cases tank,dam-break] [--presets WC,MPS-HS-HL-ECS-GC-DS,EC]
+    python benchmarks/wc.py [--cases tank,dam-break,speed] [--presets WC,MPS-HS-HL-ECS-GC-DS,EC]
 
 Rows are merged into benchmarks/results/wc.json (keyed by case and preset); wc.png shows
 the tank's kinetic energy and the fronts against the experiment.
@@ -108,6 +113,27 @@ def dam_break(preset: str) -> tuple[dict, dict]:
     return row, dict(T=T.tolist(), Z=Z.tolist())
 
 
+def speed(preset: str) -> list[dict]:
+    import mpsjax
+
+    rows = []
+    for dx in (0.02, 0.01):
+        scene = mpsjax.scenes.build("standing-wave", dx=dx)
+        for fields in ([{}, {"re_wc": 2.1}] if preset == "WC" else [{}]):
+            config = mpsjax.Config(schemes=mpsjax.Schemes.parse(preset), adaptive_dt=False, **fields)
+            roll = mpsjax.Rollout.build(scene, config, 300, checkpoint=None)
+            run = jax.jit(lambda p, roll=roll: roll(p).state.position)
+            run(mpsjax.Params()).block_until_ready()
+            start = time.perf_counter()
+            run(mpsjax.Params()).block_until_ready()
+            step = (time.perf_counter() - start) / 300
+            rows.append(dict(case="speed", preset=preset + "".join(f" {k} {v}" for k, v in fields.items()), dx=dx,
+                             particles=int(scene.n), dt=roll.dt, ms_per_step=1e3 * step,
+                             particle_steps_per_second=scene.n / step, seconds_per_simulated_second=step / roll.dt,
+                             stamp=row_stamp()))
+    return rows
+
+
 def plot(results: dict, path: str) -> None:
     import matplotlib
 
@@ -135,20 +161,24 @@ def plot(results: dict, path: str) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--cases", default="tank,dam-break")
+    ap.add_argument("--cases", default="tank,dam-break,speed")
     ap.add_argument("--presets", default=",".join(PRESETS))
     ap.add_argument("--out", default=OUT)
     args = ap.parse_args()
     results = begin(args.out)
-    rows = {(r["case"], r["preset"]): r for r in results.get("rows", [])}
+    rows = {(r["case"], r["preset"], r.get("dx")): r for r in results.get("rows", [])}
     series = results.get("series", {})
     for case in args.cases.split(","):
         for preset in args.presets.split(","):
-            row, s = {"tank": tank, "dam-break": dam_break}[case](preset)
-            print(row, flush=True)
-            rows[(case, preset)] = row
-            if s:
-                series[f"{case}|{preset}"] = s
+            if case == "speed":
+                for row in speed(preset):
+                    rows[(case, row["preset"], row["dx"])] = row
+            else:
+                row, s = {"tank": tank, "dam-break": dam_break}[case](preset)
+                rows[(case, preset, None)] = row
+                if s:
+                    series[f"{case}|{preset}"] = s
+            print(rows, flush=True)
             results.update(rows=list(rows.values()), series=series)
             write_result(args.out, results)
     plot(results, args.out.replace(".json", ".png"))

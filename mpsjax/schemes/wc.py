@@ -141,9 +141,8 @@ def hydrostatic_pressure(scene) -> np.ndarray:
     top = np.empty_like(y)
     lo = np.searchsorted(xs, x - 0.5 * scene.l0 - 1e-12, side="left")
     hi = np.searchsorted(xs, x + 0.5 * scene.l0 + 1e-12, side="right")
-    prefix = ys  # columns are short ranges of the sorted x: take each range's maximum
-    for k in range(x.size):
-        top[k] = prefix[lo[k]:hi[k]].max()
+    for k in range(x.size):  # a column is a short range of the x-sorted particles
+        top[k] = ys[lo[k]:hi[k]].max()
     p = np.zeros(scene.n)
     p[fluid] = scene.rho * scene.g * (top + 0.5 * scene.l0 - y)
     return p
