@@ -131,33 +131,35 @@ def _number(v, fmt: str = "{:.3g}") -> str:
 
 
 def convergence(case: str) -> str:
-    """One row per preset: the loss at dt, dt/2, dt/4 (fixed dx) and at dx/2 (dt/2)."""
+    """One row per preset: the loss at its dt, dt/2, dt/4 (fixed dx) and at dx/2 (dt/2); each
+    preset's own dt (`WC` takes its acoustic limit)."""
     with open(os.path.join(RESULTS, "convergence.json")) as f:
         data = json.load(f)
     rows = [r for r in data["runs"] if r["case"] == case]
     if not rows:
         return "(no runs)"
     dx0 = max(r["dx"] for r in rows)
-    dts = sorted({r["dt"] for r in rows if r["dx"] == dx0}, reverse=True)
-    fine = sorted({(r["dx"], r["dt"]) for r in rows if r["dx"] < dx0})
+    levels = max(len({r["dt"] for r in rows if r["dx"] == dx0 and r["preset"] == p}) for p in {r["preset"] for r in rows})
     extra = {"standing-wave": ("settling_over_l0", "settling / l0"), "elliptic-drop": ("scattered", "scattered")}.get(case)
-    head = ["preset"] + [f"dt {dt:g}" for dt in dts] + [f"dx {dx:g}, dt {dt:g}" for dx, dt in fine]
+    head = ["preset", "dt (s)"] + ["dt" if k == 0 else f"dt/{2**k}" for k in range(levels)] + ["dx/2, dt/2"]
     if extra:
-        head.append(f"{extra[1]} at dt {dts[-1]:g}")
+        head.append(f"{extra[1]} at the smallest dt")
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+
+    def cell(r):
+        if r is None:
+            return "-"
+        return _number(r.get("loss")) if r.get("status") == "completed" else "failed"
+
     for preset in dict.fromkeys(r["preset"] for r in rows):
-        by = {(r["dx"], r["dt"]): r for r in rows if r["preset"] == preset}
-
-        def cell(key):
-            r = by.get(key)
-            if r is None:
-                return "-"
-            return _number(r.get("loss")) if r.get("status") == "completed" else "failed"
-
-        cells = [cell((dx0, dt)) for dt in dts] + [cell(k) for k in fine]
+        mine = [r for r in rows if r["preset"] == preset]
+        coarse = sorted((r for r in mine if r["dx"] == dx0), key=lambda r: -r["dt"])
+        fine = [r for r in mine if r["dx"] < dx0]
+        cells = [_number(coarse[0]["dt"], "{:.3g}") if coarse else "-"]
+        cells += [cell(coarse[k] if k < len(coarse) else None) for k in range(levels)]
+        cells.append(cell(fine[0] if fine else None))
         if extra:
-            last = by.get((dx0, dts[-1]), {})
-            cells.append(_number(last.get(extra[0])))
+            cells.append(_number(coarse[-1].get(extra[0])) if coarse else "-")
         lines.append(f"| {preset} | " + " | ".join(cells) + " |")
     machine = data.get("machine", {})
     dates = sorted({r.get("date", "") for r in rows})
