@@ -21,6 +21,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 
 from common import started, write_result
 
@@ -37,7 +38,8 @@ def run_preset(preset: str, dx: float, t_end: float, path: str, dt: float | None
     """One standing-wave run through the CLI, in its own process (a fresh JIT cache and a
     clean timing); the HDF5 file ``path`` holds the result, stdout the one-screen summary."""
     cmd = [sys.executable, "-m", "mpsjax.cli", "run", "standing-wave", "--schemes", preset, "--dx",
-           str(dx), "--t-end", str(t_end), "--out", path, "--no-progress", "--hl-form", hl_form, *extra]
+           str(dx), "--t-end", str(t_end), "--out", path, "--overwrite", "--no-progress", "--hl-form", hl_form,
+           *extra]  # the benchmark owns its run files: a rerun replaces the last one
     if preset.upper() == "WC":  # the explicit step takes its own (acoustic) step; the seed's is 3x above it
         cmd += ["--dt", str(dt)] if dt else []
     else:
@@ -82,13 +84,16 @@ def main() -> None:
             row, line = {"preset": preset, "hl_form": args.hl_form, "dx": args.dx, "t_end": args.t_end,
                          "from_file": os.path.basename(path)}, []
         else:
+            launched = time.time()
             proc = run_preset(preset, args.dx, args.t_end, path, dt=args.dt, hl_form=args.hl_form,
                               extra=["--budget"] if args.budget else [])
             line = [ln for ln in proc.stdout.splitlines() if "particle-steps/s" in ln]
             row = {"preset": preset, "hl_form": args.hl_form, "dx": args.dx, "t_end": args.t_end,
                    "returncode": proc.returncode,
                    "stderr": proc.stderr.strip().splitlines()[-1] if proc.returncode else ""}
-        if os.path.exists(path):
+        if os.path.exists(path) and not args.from_files and os.path.getmtime(path) < launched:
+            row["status"] = f"failed: {row['stderr']}"  # the run wrote nothing: the file is an older run's
+        elif os.path.exists(path):
             data = io.read(path)
             m = report.from_data(data)
             row.update({k: m.get(k) for k in KEYS}, t_reached=m["t_end"])

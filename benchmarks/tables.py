@@ -483,9 +483,9 @@ def wc_prototype() -> str:
 def wc_standing_wave() -> str:
     """`WC` on the standing wave to 10 s at each dx run (benchmarks/standing_wave.py --presets WC
     --dx DX --budget --out standing_wave_wc_dxDX.json), beside the targets of issue 46."""
-    lines = ["| dx (m) | mean dt (s) | decay over 3 T (1/s) | E_w kept at 10 s (profile) | frequency / theory | "
-             "settling / l0 | diffusion (J/m) | walls + integrator (J/m) | particle-steps/s | wall (s) |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| dx (m) | mean dt (s) | decay over 3 T (1/s) | E_w kept at 10 s (profile) | centre crest / theory, "
+             "last 2 T | frequency / theory | settling / l0 | diffusion (J/m) | walls + integrator (J/m) | "
+             "particle-steps/s | wall (s) |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     stamps, first = [], {}
     for name in WC_STANDING_WAVE:
         data = _load(name)
@@ -499,6 +499,7 @@ def wc_standing_wave() -> str:
             steps = r.get("steps") or 0
             lines.append(f"| {r['dx']} | {_number(r['t_end'] / steps if steps else None, '{:.3g}')} | "
                          f"{_number(r.get('fit_3T_decay_rate'))} | {_number(r.get('energy_retention_profile'))} | "
+                         f"{_number(r.get('amplitude_ratio'))} | "
                          f"{_number(r.get('fit_3T_frequency_ratio'), '{:.4f}')} | {_number(r.get('settling_over_l0'))} | "
                          f"{_number(budget.get('pressure_diffusion'))} | {_number(budget.get('pressure'))} | "
                          f"{pps.group(1) if pps else '-'} | {wall.group(1) if wall else '-'} |")
@@ -536,8 +537,9 @@ def wc_cases() -> str:
     for r in data["rows"]:
         if r["case"] == "speed":
             continue
-        if r.get("status") != "completed":
-            lines.append(f"| {r['case']} | `{r['preset']}` | {_failure(r.get('error', ''))} | | | | | |")
+        status = "completed" if r.get("status") == "completed" else _failure(r.get("error", ""))
+        if "front_error" not in r and "pressure_error" not in r:
+            lines.append(f"| {r['case']} | `{r['preset']}` | {status} | | | | | |")
             continue
         if r["case"] == "tank":
             measure = (f"max E_k / m g H after 0.5 s {r['max_ek_after_0p5_over_mgh']:.2g}, growth {r['growth_rate']:+.2g} 1/s, "
@@ -547,8 +549,8 @@ def wc_cases() -> str:
             measure = (f"front vs Martin & Moyce {r['front_error']:.3g}, max front speed {r['front_speed_max']:.3g} of "
                        f"{r['front_speed_bound']:.3g} m/s")
             target = "0.10"
-        lines.append(f"| {r['case']} | `{r['preset']}` | completed | {measure} | {target} | {r['dt']:.3g} | "
-                     f"{r['particle_steps_per_second']:.3g} | {r['wall_s']:.0f} |")
+        lines.append(f"| {r['case']} | `{r['preset']}` | {status} | {measure} | {target} | {r['dt']:.3g} | "
+                     f"{_number(r.get('particle_steps_per_second'))} | {r['wall_s']:.0f} |")
     if speed:
         lines += ["", "| step (standing wave) | dx (m) | particles | dt (s) | ms per step | particle-steps/s | "
                   "wall s per simulated s |", "|---|---|---|---|---|---|---|"]

@@ -59,9 +59,9 @@ def _simulate(scene, preset: str, t_end: float, output_every: float, path: str):
         row.update(status="completed", dt=run.config.dt, steps=run.stats["steps"],
                    particle_steps_per_second=run.stats["particle_steps_per_second"],
                    compile_s=run.stats["compile_time_s"])
-    except mpsjax.SimulationError as err:
+    except mpsjax.SimulationError as err:  # the file keeps every frame up to the failure
         run = None
-        row.update(status="failed", error=str(err))
+        row.update(status="failed", error=str(err), dt=config.for_scene(scene).dt)
     row.update(wall_s=time.perf_counter() - start, cpu_steal=steal_fraction(counters))
     return run, row
 
@@ -101,11 +101,9 @@ def dam_break(preset: str) -> tuple[dict, dict]:
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "run.h5")
         run, row = _simulate(scene, preset, t_end, 0.01, path)
-        if run is None:
-            return dict(row, case="dam-break"), {}
-        m = report.report(path)
+        m = report.report(path)  # a failed run's file still holds the front up to its failure
     T, Z = np.asarray(m["front_T"]), np.asarray(m["front_over_a"])
-    before = MARTIN_MOYCE[MARTIN_MOYCE[:, 1] < 3.9]
+    before = MARTIN_MOYCE[(MARTIN_MOYCE[:, 1] < 3.9) & (MARTIN_MOYCE[:, 0] <= T[-1])]
     simulated = np.interp(before[:, 0], T, Z)
     row.update(case="dam-break", front_error=float(np.max(np.abs(simulated / before[:, 1] - 1))),
                front_speed_max=m["front_speed_max"], front_speed_bound=m["front_speed_bound"],
