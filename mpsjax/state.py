@@ -97,6 +97,20 @@ def step_info(st: State, dt, mass: float, g: float, l0: float, domain_lo, domain
     )
 
 
+class SceneConstants:
+    """What each kind of step derives from its ``config``, ``rho`` and ``l0`` (a mixin of
+    :class:`mpsjax.step.Model` and :class:`mpsjax.weakly_compressible.WeaklyCompressible`)."""
+
+    @property
+    def dtype(self):
+        return jnp.float64 if self.config.dtype == "float64" else jnp.float32
+
+    @property
+    def mass(self) -> float:
+        """The mass of a particle per unit depth, ``rho l0^2`` (kg/m)."""
+        return self.rho * self.l0**2
+
+
 class Step(Protocol):
     """What the driver needs from a kind of step (all static: hashable, jit-closed).
 

@@ -46,11 +46,11 @@ from .config import X64_OFF, Config, ConfigError, Params
 from .operators import DUMMY, FLUID
 from .scene import Scene
 from .slots import PackedPairs
-from .state import State, StepInfo, step_info
+from .state import SceneConstants, State, StepInfo, step_info
 
 
 @dataclasses.dataclass(frozen=True)
-class Model(PackedPairs):
+class Model(PackedPairs, SceneConstants):
     """Static constants of one (scene, config) pair and the step built from them."""
 
     config: Config
@@ -91,14 +91,6 @@ class Model(PackedPairs):
                                                    particles=int(np.sum(scene.kind != DUMMY)))
             if config.cg_preconditioner == "multigrid" else None,
         )
-
-    @property
-    def dtype(self):
-        return jnp.float64 if self.config.dtype == "float64" else jnp.float32
-
-    @property
-    def mass(self) -> float:
-        return self.rho * self.l0**2
 
     # ------------------------------------------------------------------ state
 

@@ -35,11 +35,11 @@ from .operators import DUMMY, FLUID
 from .scene import Scene
 from .schemes import wc
 from .slots import PackedPairs
-from .state import State, StepInfo, step_info
+from .state import SceneConstants, State, StepInfo, step_info
 
 
 @dataclasses.dataclass(frozen=True)
-class WeaklyCompressible(PackedPairs):
+class WeaklyCompressible(PackedPairs, SceneConstants):
     """Static constants of one (scene, config) pair and the explicit step built from them."""
 
     config: Config
@@ -72,14 +72,6 @@ class WeaklyCompressible(PackedPairs):
             reference=kernels.lattice_reference(config.schemes.kernel, radius, l0, scene.lattice), lattice=scene.lattice,
             gauges=tuple(scene.gauges), probes=tuple(scene.pressure_probes), motion=scene.motion,
         )
-
-    @property
-    def dtype(self):
-        return jnp.float64 if self.config.dtype == "float64" else jnp.float32
-
-    @property
-    def mass(self) -> float:
-        return self.rho * self.l0**2
 
     @property
     def bulk_modulus(self) -> float:
@@ -126,7 +118,7 @@ class WeaklyCompressible(PackedPairs):
         pressures (the start, and a run resumed from a file's frame)."""
         nbrs = self.search.allocate(state.position)
         pairs, _ = self._pairs(state.position, nbrs.idx)
-        acceleration, _ = self._acceleration(pairs, state, state.position, state.pressure, state.velocity, state.time)
+        acceleration, _ = self._acceleration(pairs, state, state.pressure, state.velocity, state.time)
         return dataclasses.replace(state, acceleration=acceleration)
 
     def allocate(self, state: State, capacity: int | None = None):
@@ -185,9 +177,9 @@ class WeaklyCompressible(PackedPairs):
         return wc.wall_pressure(wp.pairs, pressure, wp.w, state.kind == FLUID, self.rho,
                                 self._body_force(state.kind, state.moving, time))
 
-    def _acceleration(self, wp: "_Weighted", state: State, position, pressure, velocity, time):
+    def _acceleration(self, wp: "_Weighted", state: State, pressure, velocity, time):
         """``(a, p_all)``: the viscous (per unit nu) and pressure accelerations ``(n, 2, 2)``
-        of the fluid at ``position``, and the pressure with the walls'."""
+        of the fluid at ``wp``'s positions, and the pressure with the walls'."""
         fluid2 = (state.kind == FLUID)[:, None]
         p_all = self._with_walls(wp, state, pressure, time)
         ref = self.reference
@@ -252,7 +244,7 @@ class WeaklyCompressible(PackedPairs):
         # 4. the acceleration at r^{k+1}, the second kick
         nbrs = self.search.update(position_new, nbrs)
         end, crowded_end = self._pairs(position_new, nbrs.idx)
-        acceleration, p_all = self._acceleration(end, state, position_new, pressure_new, velocity_half, time_next)
+        acceleration, p_all = self._acceleration(end, state, pressure_new, velocity_half, time_next)
         velocity_new = jnp.where(fluid2, velocity_half + 0.5 * dt * total(acceleration), velocity_new)
         crowded = jnp.stack([crowded_mid | crowded_end] * 2)  # the one copy (StepInfo has two flags)
         list_overflow = nbrs.did_buffer_overflow
