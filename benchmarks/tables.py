@@ -48,6 +48,7 @@ EQUIVALENT = {
     # a WC result made before it is dirty-stamped on 9b7d89f
     "2e8ab7d": "adds the weakly compressible step (the semi-implicit runs bit for bit)",
     "02f53a0": "schemes/wc.py's hydrostatic start: a variable renamed (same values)",
+    "456f151": "dtype and mass moved to a shared mixin (the step record holds bit for bit)",
 }
 
 
