@@ -394,8 +394,9 @@ class Config:
         re_wc: the radius of every operator of the weakly compressible step (its
             divergence, pair force, walls' pressure, diffusion and viscosity; ratio of l0).
             4.0, the support of delta-SPH's Wendland kernel at h = 2 dx (Antuono et al.
-            2010): on the standing wave (dx 0.02 m, 5 s, 2026-12-25) the mechanical energy
-            lost was 3.70 / 1.77 / 0.72 J/m (of 5.02) at 2.1 / 3.1 / 4.0 l0.
+            2010): on the standing wave (dx 0.02 m, 5 s, 2026-12-25) the pressure diffusion
+            removed 4.18 / 2.05 / 0.91 J/m (of 5.02) at 2.1 / 3.1 / 4.0 l0, at 7x the cost
+            per particle-step from 2.1 to 4.0 l0 (benchmarks/results/wc_variants.json).
     """
 
     schemes: Schemes = dataclasses.field(default_factory=lambda: Schemes.parse(DEFAULT_PRESET))
