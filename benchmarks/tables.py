@@ -49,6 +49,7 @@ EQUIVALENT = {
     "2e8ab7d": "adds the weakly compressible step (the semi-implicit runs bit for bit)",
     "02f53a0": "schemes/wc.py's hydrostatic start: a variable renamed (same values)",
     "456f151": "dtype and mass moved to a shared mixin (the step record holds bit for bit)",
+    "4f03bdb": "a docstring (Config.re_wc)",
 }
 
 
