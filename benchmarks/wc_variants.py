@@ -32,6 +32,7 @@ VARIANTS = {  # name: (Config fields, Schemes fields, Params fields)
     "re 4.0, delta 0.03": ({}, {}, dict(pressure_diffusion=0.03)),
     "re 4.0, Wendland C6": ({}, dict(kernel="wendland6"), {}),
     "re 4.0, no diffusion": ({}, dict(pressure_diffusion=False), {}),
+    "re 4.0, dt/2": (dict(acoustic_courant=0.1), {}, {}),  # the walls' gain or the integrator's?
 }
 
 
