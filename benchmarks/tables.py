@@ -508,7 +508,8 @@ def wc_standing_wave() -> str:
     return "\n".join(lines) + f"\n\n(float64, `mpsjax report`'s measures; {_stamp(first, stamps)[1:]}"
 
 
-WC_STANDING_WAVE = tuple(name for name in ("standing_wave_wc_dx0.02.json", "standing_wave_wc_dx0.01.json")
+WC_STANDING_WAVE = tuple(name for name in ("standing_wave_wc_dx0.02.json", "standing_wave_wc_dx0.02_halfdt.json",
+                                          "standing_wave_wc_dx0.01.json")
                          if os.path.exists(os.path.join(RESULTS, name)))
 """The dx of the table that have been run."""
 
